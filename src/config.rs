@@ -582,6 +582,59 @@ pub enum VectorFieldConfig {
         #[serde(default = "default_slp_min_buoys")]
         min_buoys: usize,
     },
+    /// A field on a regular latitude–longitude grid from a NetCDF-3 or NetCDF-4 file with CF
+    /// time units: ERA5 (`u10`, `v10`, `msl`), the FNOC monthly winds (`UWND`, `VWND`), reanalysis
+    /// or model currents. Either a vector (`u_var`, `v_var`: east and north components) or, for
+    /// the wind, sea-level pressure (`slp_var`), from which the geostrophic wind is computed
+    /// (SPEC §7.2). Units come from each variable's `units` attribute. The field is resampled every
+    /// record onto a polar-stereographic grid and interpolated linearly in space and time.
+    Netcdf {
+        /// The NetCDF file.
+        file: String,
+        /// Eastward component (default `u10` unless `slp_var` is set).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        u_var: Option<String>,
+        /// Northward component (default `v10` unless `slp_var` is set).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        v_var: Option<String>,
+        /// Sea-level pressure (wind only): the wind is then geostrophic, with `physics.cg` and
+        /// `physics.wind_turning_deg`.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        slp_var: Option<String>,
+        /// Time coordinate, when the CF detection (units `... since ...`) does not find it.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        time_var: Option<String>,
+        /// Latitude coordinate, when the CF detection (`degrees_north`) does not find it.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        lat_var: Option<String>,
+        /// Longitude coordinate, when the CF detection (`degrees_east`) does not find it.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        lon_var: Option<String>,
+        /// Spacing of the plane grid the field is resampled onto, m.
+        #[serde(default = "default_netcdf_grid")]
+        grid_spacing_m: f64,
+        /// Air drag coefficient of a surface (10-m) wind, replacing `physics.cg` (wind only;
+        /// default 1.7e-3, which gives the paper's geostrophic stress, see `NETCDF_WIND_DRAG`).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        drag: Option<f64>,
+        /// Turning angle of a surface (10-m) wind's stress, degrees counter-clockwise, replacing
+        /// `physics.wind_turning_deg` (wind only; default 11°, see `NETCDF_WIND_TURNING_DEG`).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        turning_deg: Option<f64>,
+    },
+}
+
+/// Default drag coefficient of a 10-m wind. Chosen so a 10-m wind gives the paper's stress: the
+/// surface wind over the ice is about 0.83 of the geostrophic speed, turned about 19° to its left
+/// (the Jan–Jun 2024 buoy `iWind` against our geostrophic analysis, `../shared/data/README.md`),
+/// so C₁₀ = C_g/0.83² = 1.7e-3 (within the 1.2–2.0e-3 range of Leppäranta 2011, §4).
+pub const NETCDF_WIND_DRAG: f64 = 1.7e-3;
+/// Default turning angle of a 10-m wind's stress: the paper's 30° less the 19° the surface wind
+/// is already turned from the geostrophic, degrees.
+pub const NETCDF_WIND_TURNING_DEG: f64 = 11.0;
+
+fn default_netcdf_grid() -> f64 {
+    50e3
 }
 
 fn default_slp_source() -> String {
@@ -717,6 +770,39 @@ impl Config {
         fill(&mut self.physics.coast_force_length_m, 0.25 * dx);
         fill(&mut self.physics.coast_force_rmin_m, 0.025 * dx);
         fill(&mut self.physics.coast_force_rcut_m, 2.0 * dx);
+        for (section, f) in [("wind", &mut self.wind), ("ocean", &mut self.ocean)] {
+            if let VectorFieldConfig::Netcdf {
+                u_var,
+                v_var,
+                slp_var,
+                drag,
+                turning_deg,
+                ..
+            } = f
+                && slp_var.is_none()
+            {
+                u_var.get_or_insert_with(|| "u10".into());
+                v_var.get_or_insert_with(|| "v10".into());
+                if section == "wind" {
+                    fill(drag, NETCDF_WIND_DRAG);
+                    fill(turning_deg, NETCDF_WIND_TURNING_DEG);
+                }
+            }
+        }
+    }
+
+    /// Air drag coefficient and stress turning angle (degrees) of the configured wind: those of
+    /// a NetCDF surface wind when set, else `physics.cg` and `physics.wind_turning_deg`.
+    pub fn wind_stress(&self) -> (f64, f64) {
+        match &self.wind {
+            VectorFieldConfig::Netcdf {
+                drag, turning_deg, ..
+            } => (
+                drag.unwrap_or(self.physics.cg),
+                turning_deg.unwrap_or(self.physics.wind_turning_deg),
+            ),
+            _ => (self.physics.cg, self.physics.wind_turning_deg),
+        }
     }
 
     /// Check ranges and consistency; errors name the key and what was expected.
@@ -889,6 +975,57 @@ impl Config {
             }
             if let VectorFieldConfig::Box2001 { period_days } = f {
                 positive(&format!("{name}.period_days"), *period_days)?;
+            }
+            if let VectorFieldConfig::Netcdf {
+                file,
+                u_var,
+                v_var,
+                slp_var,
+                grid_spacing_m,
+                drag,
+                turning_deg,
+                ..
+            } = f
+            {
+                if file.is_empty() {
+                    bail!("config key `{name}.file` must name a NetCDF file");
+                }
+                if self.geo.projection != ProjectionKind::PolarStereographic {
+                    bail!(
+                        "config section `{name}`: kind \"netcdf\" needs `geo.projection = \"polar-stereographic\"`"
+                    );
+                }
+                positive(&format!("{name}.grid_spacing_m"), *grid_spacing_m)?;
+                if slp_var.is_some() {
+                    if name != "wind" {
+                        bail!("config key `{name}.slp_var`: sea-level pressure is a wind forcing");
+                    }
+                    if u_var.is_some() || v_var.is_some() {
+                        bail!(
+                            "config section `wind`: set either `slp_var` (geostrophic wind) or `u_var` and `v_var` (surface wind), not both"
+                        );
+                    }
+                    if drag.is_some() || turning_deg.is_some() {
+                        bail!(
+                            "config section `wind`: `drag` and `turning_deg` belong to a surface (u_var, v_var) wind; a geostrophic wind from `slp_var` uses `physics.cg` and `physics.wind_turning_deg`"
+                        );
+                    }
+                } else if u_var.is_none() || v_var.is_none() {
+                    bail!("config section `{name}`: set both `u_var` and `v_var`");
+                }
+                if name == "ocean" && (drag.is_some() || turning_deg.is_some()) {
+                    bail!(
+                        "config section `ocean`: `drag` and `turning_deg` are for the wind; the water drag is `physics.cw`, `physics.water_turning_deg`"
+                    );
+                }
+                if let Some(c) = drag {
+                    nonneg("wind.drag", *c)?;
+                }
+                if let Some(a) = turning_deg
+                    && !(a.is_finite() && a.abs() <= 90.0)
+                {
+                    bail!("config key `wind.turning_deg` must be within ±90°, got {a}");
+                }
             }
             if let VectorFieldConfig::IabpSlp {
                 source,

@@ -74,10 +74,11 @@ impl MomentumParams {
             (c, s)
         };
         let spacing = cfg.domain.coast_spacing_m.expect("resolved");
+        let (air_drag, wind_turning_deg) = cfg.wind_stress();
         MomentumParams {
-            air_drag: p.rho_air * p.cg,
+            air_drag: p.rho_air * air_drag,
             water_drag: p.rho_water * p.cw,
-            wind_turn: turn(p.wind_turning_deg),
+            wind_turn: turn(wind_turning_deg),
             water_turn: turn(p.water_turning_deg),
             rho_ice: p.rho_ice,
             h_min: p.h_min_m,

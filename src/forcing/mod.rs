@@ -11,6 +11,7 @@ use crate::config::{Config, DAY_S, VectorFieldConfig};
 use crate::geo::Projection;
 
 pub mod currents;
+pub mod latlon;
 pub mod slp;
 
 /// A vector field (m/s, plane axes) of time `t` (s since start) and position (m).
@@ -223,6 +224,44 @@ pub fn from_config(
             Box::new(
                 currents::GridCurrents::from_grid(grid)
                     .with_context(|| format!("vector field {file}"))?,
+            )
+        }
+        (
+            VectorFieldConfig::Netcdf {
+                file,
+                u_var,
+                v_var,
+                slp_var,
+                time_var,
+                lat_var,
+                lon_var,
+                grid_spacing_m,
+                ..
+            },
+            _,
+        ) => {
+            let q = match (slp_var, u_var, v_var) {
+                (Some(var), _, _) => latlon::LatLonQuantity::Slp { var: var.clone() },
+                (None, Some(u), Some(v)) => latlon::LatLonQuantity::Vector {
+                    u_var: u.clone(),
+                    v_var: v.clone(),
+                },
+                _ => {
+                    anyhow::bail!("config section {role:?}: set `u_var` and `v_var`, or `slp_var`")
+                }
+            };
+            let names = crate::io::netcdf::CoordNames {
+                time: time_var.clone(),
+                lat: lat_var.clone(),
+                lon: lon_var.clone(),
+            };
+            Box::new(
+                latlon::from_netcdf(cfg, file, &q, &names, *grid_spacing_m).with_context(|| {
+                    format!(
+                        "{} forcing from {file}",
+                        if role == Role::Wind { "wind" } else { "ocean" }
+                    )
+                })?,
             )
         }
         (VectorFieldConfig::Zero, _) => Box::new(Uniform([0.0, 0.0])),

@@ -158,6 +158,9 @@ impl GriddedField {
 impl VectorField for GriddedField {
     fn at(&self, t: f64, x: f64, y: f64) -> [f64; 2] {
         let n = self.times.len();
+        if n == 1 {
+            return self.bilinear(0, x, y);
+        }
         let k = self.times.partition_point(|&s| s <= t).clamp(1, n - 1);
         let (t0, t1) = (self.times[k - 1], self.times[k]);
         let s = ((t - t0) / (t1 - t0)).clamp(0.0, 1.0);
