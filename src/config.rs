@@ -526,8 +526,16 @@ pub enum IceInit {
         file: String,
         /// Thickness where the grid has none nearby, m.
         fallback_h_m: f64,
-        /// Compactness.
+        /// Compactness: everywhere, or where `a_file` has no value.
         a: f64,
+        /// Initial compactness from a lat/lon NetCDF field (ERA5 `siconc`, a satellite
+        /// concentration regridded to lat/lon), the record nearest `time.start`, units 1 or %.
+        /// The mean thickness is then A times the thickness of `file`, which is that of the ice.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        a_file: Option<String>,
+        /// Compactness variable of `a_file` (default `siconc`).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        a_var: Option<String>,
     },
 }
 
@@ -770,6 +778,14 @@ impl Config {
         fill(&mut self.physics.coast_force_length_m, 0.25 * dx);
         fill(&mut self.physics.coast_force_rmin_m, 0.025 * dx);
         fill(&mut self.physics.coast_force_rcut_m, 2.0 * dx);
+        if let IceInit::Gridded {
+            a_file: Some(_),
+            a_var,
+            ..
+        } = &mut self.ice
+        {
+            a_var.get_or_insert_with(|| "siconc".into());
+        }
         for (section, f) in [("wind", &mut self.wind), ("ocean", &mut self.ocean)] {
             if let VectorFieldConfig::Netcdf {
                 u_var,
@@ -955,11 +971,19 @@ impl Config {
             }
             IceInit::Mehlmann2021 => {}
             IceInit::Gridded {
-                fallback_h_m, a, ..
+                fallback_h_m,
+                a,
+                a_file,
+                ..
             } => {
                 positive("ice.fallback_h_m", *fallback_h_m)?;
                 if !(0.0..=1.0).contains(a) {
                     bail!("config key `ice.a` must be in [0, 1], got {a}");
+                }
+                if a_file.is_some() && self.geo.projection != ProjectionKind::PolarStereographic {
+                    bail!(
+                        "config key `ice.a_file` needs `geo.projection = \"polar-stereographic\"`"
+                    );
                 }
             }
         }

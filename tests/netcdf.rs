@@ -497,3 +497,79 @@ fn bad_netcdf_files_are_errors_naming_the_file() {
         "{e}"
     );
 }
+
+/// Cells on a 500-km lattice over a ±2600 km polar box, initial ice from ICESat and, optionally,
+/// compactness from the synthetic lat/lon fixture.
+fn polar_ice(a_file: Option<&str>) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+    let mut ice = "kind = \"gridded\"\nfile = \"builtin:icesat-fm\"\nfallback_h_m = 2.5\na = 0.9\n"
+        .to_string();
+    if let Some(f) = a_file {
+        ice += f;
+    }
+    let toml = format!(
+        r#"
+[scenario]
+name = "siconc-test"
+[time]
+start = "2024-01-01"
+end = "2024-01-02"
+[geo]
+projection = "polar-stereographic"
+[grid]
+nx = 11
+ny = 11
+dx_m = 500000.0
+x0_m = -2500000.0
+y0_m = -2500000.0
+[domain]
+kind = "box"
+xmin_m = -2600000.0
+xmax_m = 2600000.0
+ymin_m = -2600000.0
+ymax_m = 2600000.0
+[ice]
+{ice}
+"#
+    );
+    let cfg = Config::from_toml_str(&toml, &[]).unwrap();
+    let proj = Projection::from_config(&cfg);
+    let c = sphice::scenario::build(&cfg).unwrap().cells;
+    let lat = (0..c.len())
+        .map(|i| proj.to_latlon(c.x[i], c.y[i]).0)
+        .collect();
+    (lat, c.conc.clone(), c.h.clone())
+}
+
+#[test]
+fn initial_compactness_from_a_lat_lon_field() {
+    let (lat, a1, h1) = polar_ice(None);
+    assert!(a1.iter().all(|&a| a == 0.9));
+    for var in ["siconc", "ci_percent"] {
+        let (_, a, h) = polar_ice(Some(&format!(
+            "a_file = \"{FIX}/siconc_synthetic.nc\"\na_var = \"{var}\"\n"
+        )));
+        let (mut inside, mut fallback) = (0, 0);
+        for i in 0..lat.len() {
+            // the fixture is A = 0.5 + 0.02 (lat − 80) north of 72°N, missing south of it
+            let want = if lat[i] >= 72.0 {
+                inside += 1;
+                0.5 + 0.02 * (lat[i] - 80.0)
+            } else {
+                fallback += 1;
+                0.9
+            };
+            assert!(
+                (a[i] - want).abs() < 1e-6,
+                "{var}: A = {} at {}°N, expected {want}",
+                a[i],
+                lat[i]
+            );
+            // the ice's own thickness is kept: h = A·h_ice (h1 was built with A = 0.9 and h_ice)
+            assert!((h[i] - a[i] * h1[i]).abs() < 1e-12, "{var}: h = {}", h[i]);
+        }
+        assert!(
+            inside > 20 && fallback > 20,
+            "{inside} inside, {fallback} fallback"
+        );
+    }
+}

@@ -4,7 +4,7 @@
 
 use std::path::Path;
 
-use anyhow::{Result, bail};
+use anyhow::{Context, Result, bail};
 
 use crate::cells::{Cells, NewCell};
 use crate::config::DomainKind;
@@ -80,6 +80,7 @@ pub fn build(cfg: &Config) -> Result<Initial> {
     };
     let g = &cfg.grid;
     let d = &cfg.domain;
+    let compactness = initial_compactness(cfg)?;
     let mut cells = Cells::default();
     for j in 0..g.ny {
         for i in 0..g.nx {
@@ -113,10 +114,14 @@ pub fn build(cfg: &Config) -> Result<Initial> {
                     fallback_h_m, a, ..
                 } => {
                     let g = thickness.as_ref().expect("loaded above");
-                    (
-                        crate::io::icesat::thickness_at(g, x, y, *fallback_h_m).0,
-                        *a,
-                    )
+                    let h_ice = crate::io::icesat::thickness_at(g, x, y, *fallback_h_m).0;
+                    match &compactness {
+                        Some(c) => {
+                            let conc = c[j * cfg.grid.nx + i].unwrap_or(*a).clamp(0.0, 1.0);
+                            (conc * h_ice, conc)
+                        }
+                        None => (h_ice, *a),
+                    }
                 }
             };
             cells.push(NewCell {
@@ -142,6 +147,34 @@ pub fn build(cfg: &Config) -> Result<Initial> {
         basin,
     );
     Ok(Initial { cells, dynamics })
+}
+
+/// The initial compactness at every lattice node from `ice.a_file`, `None` where it has none.
+fn initial_compactness(cfg: &Config) -> Result<Option<Vec<Option<f64>>>> {
+    let IceInit::Gridded {
+        a_file: Some(file),
+        a_var,
+        ..
+    } = &cfg.ice
+    else {
+        return Ok(None);
+    };
+    let g = &cfg.grid;
+    let xy: Vec<[f64; 2]> = (0..g.ny)
+        .flat_map(|j| (0..g.nx).map(move |i| (i, j)))
+        .map(|(i, j)| [g.x0_m + i as f64 * g.dx_m, g.y0_m + j as f64 * g.dx_m])
+        .collect();
+    let var = a_var.as_deref().unwrap_or("siconc");
+    let a = forcing::latlon::fraction_at(
+        &Projection::from_config(cfg),
+        file,
+        var,
+        &Default::default(),
+        cfg.start(),
+        &xy,
+    )
+    .with_context(|| format!("config key `ice.a_file` = {file}"))?;
+    Ok(Some(a))
 }
 
 #[cfg(test)]
