@@ -77,6 +77,9 @@ fn a_run_writes_its_outputs_and_is_reproducible() {
     assert_eq!(again, cfg);
     let s2 = run_to_dir(again, &dir.join("b"), "test", &mut []).unwrap();
     assert_eq!(s1["substeps_accepted"], s2["substeps_accepted"]);
+    // the cell count per full step: two half days, no cell lost on the open f-plane
+    assert_eq!(s1["cell_count"]["day"], serde_json::json!([0.5, 1.0]));
+    assert_eq!(s1["cell_count"]["cells"], serde_json::json!([900, 900]));
     let a = std::fs::read(dir.join("a/trajectories.nc")).unwrap();
     let b = std::fs::read(dir.join("b/trajectories.nc")).unwrap();
     assert!(a == b, "same configuration, different trajectories");

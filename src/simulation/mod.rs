@@ -31,6 +31,8 @@ pub struct FullStepInfo {
     pub accepted: u64,
     /// Rejected sub-steps.
     pub rejected: u64,
+    /// Cells at the end of the full step, after smoothing and export.
+    pub cells: usize,
 }
 
 /// Ice that left the domain through one open boundary.
@@ -228,14 +230,15 @@ impl Simulation {
         }
         self.cells.unpack(&self.y);
         self.t = t0 + dt;
+        self.stats.merge(&step_stats);
+        self.smooth();
+        self.remove_exported();
         self.steps.push(FullStepInfo {
             t_end: self.t,
             accepted: step_stats.accepted,
             rejected: step_stats.rejected,
+            cells: self.cells.len(),
         });
-        self.stats.merge(&step_stats);
-        self.smooth();
-        self.remove_exported();
         Ok(())
     }
 
@@ -422,6 +425,10 @@ pub fn summary(
         "accepted_substeps_per_full_step": per_stats,
         "cells_start": cells_start,
         "cells_end": sim.cells.len(),
+        "cell_count": {
+            "day": sim.steps.iter().map(|s| s.t_end / crate::config::DAY_S).collect::<Vec<_>>(),
+            "cells": sim.steps.iter().map(|s| s.cells).collect::<Vec<_>>(),
+        },
         "cells_outside_domain_end": sim.cells_outside(),
         "cells_on_land_end": sim.cells_on_land(),
         "export": sim.export,
