@@ -24,6 +24,7 @@ pub mod scenario;
 pub mod simulation;
 pub mod sph;
 pub mod thermo;
+pub mod validate;
 
 /// The crate version, recorded in every output.
 pub const VERSION: &str = env!("CARGO_PKG_VERSION");

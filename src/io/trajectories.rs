@@ -438,6 +438,85 @@ impl TrajectoryWriter {
     }
 }
 
+/// A trajectory file read back: every variable as [trajectory][time], NaN where a cell does
+/// not exist.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Trajectories {
+    /// Run start (the epoch of `time`).
+    pub start: chrono::NaiveDateTime,
+    /// Snapshot times, s since the start.
+    pub times_s: Vec<f64>,
+    /// Cell ids, one per trajectory.
+    pub ids: Vec<u64>,
+    /// Plane x, m.
+    pub x: Vec<f64>,
+    /// Plane y, m.
+    pub y: Vec<f64>,
+    /// Mean thickness, m.
+    pub h: Vec<f64>,
+    /// Compactness.
+    pub a: Vec<f64>,
+    /// Cell area, m².
+    pub area: Vec<f64>,
+}
+
+impl Trajectories {
+    /// Read `trajectories.nc` as written by [`TrajectoryWriter`].
+    pub fn read(path: &Path) -> Result<Trajectories> {
+        let here = path.display();
+        let f = netcdf_reader::NcFile::open(path)
+            .map_err(|e| anyhow!("{here}: cannot open as NetCDF: {e}"))?;
+        let var = |name: &str| -> Result<Vec<f64>> {
+            let v = f
+                .read_variable_masked(name)
+                .map_err(|e| anyhow!("{here}: variable `{name}`: {e}"))?;
+            Ok(v.iter().copied().collect())
+        };
+        let units = f
+            .variable("time")
+            .ok()
+            .and_then(|v| v.attribute("units"))
+            .and_then(|a| a.value.as_string())
+            .ok_or_else(|| anyhow!("{here}: `time` has no units"))?;
+        let (scale, start) = super::netcdf::parse_cf_time_units(&units)
+            .with_context(|| format!("{here}: `time`"))?;
+        let times_s: Vec<f64> = var("time")?.iter().map(|t| t * scale).collect();
+        let ids: Vec<u64> = var("trajectory")?.iter().map(|&i| i as u64).collect();
+        let t = Trajectories {
+            start,
+            times_s,
+            ids,
+            x: var("x")?,
+            y: var("y")?,
+            h: var("h")?,
+            a: var("a")?,
+            area: var("area")?,
+        };
+        let n = t.ids.len() * t.times_s.len();
+        for (name, v) in [
+            ("x", &t.x),
+            ("y", &t.y),
+            ("h", &t.h),
+            ("a", &t.a),
+            ("area", &t.area),
+        ] {
+            ensure!(
+                v.len() == n,
+                "{here}: `{name}` has {} values, expected {} trajectories × {} times",
+                v.len(),
+                t.ids.len(),
+                t.times_s.len()
+            );
+        }
+        Ok(t)
+    }
+
+    /// Flat index of (trajectory r, time k).
+    pub fn at(&self, r: usize, k: usize) -> usize {
+        r * self.times_s.len() + k
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

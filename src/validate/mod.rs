@@ -1,0 +1,572 @@
+//! Validation against drifting buoys (Lindsay & Stern 2004 §3a, SPEC §10): daily buoy
+//! velocities from 00 UTC positions, daily-mean model velocities SPH-interpolated to the buoy
+//! mid-points, the statistics of [`stats`], seasons, and the baselines that give the model's
+//! skill a meaning: the wind itself through the Thomas (1999) linear model, and free drift.
+
+pub mod stats;
+
+use std::collections::{BTreeMap, HashMap};
+
+use anyhow::{Result, bail};
+use chrono::{Datelike, NaiveDateTime, Timelike};
+use serde::Serialize;
+
+use crate::config::{DAY_S, KernelKind};
+use crate::forcing::VectorField;
+use crate::geo::Projection;
+use crate::io::iabp::BuoyRecord;
+use crate::io::trajectories::Trajectories;
+use crate::sph::{Gaussian, Kernel};
+use stats::{C, Fit, Pair, Stats, complex_fit};
+
+/// Settings of the validation (SPEC §10 defaults).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Options {
+    /// SPH length scale of the interpolation to the buoys, m (100 km).
+    pub length_m: f64,
+    /// Model cells in the interpolation (20).
+    pub neighbours: usize,
+    /// Bin size of the binned statistics, m (160 km).
+    pub bin_m: f64,
+    /// Fewest pairs for a bin to enter the medians (10).
+    pub min_per_bin: usize,
+    /// Daily buoy speeds above this are bad fixes, m/s (1.0).
+    pub max_buoy_speed_ms: f64,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Options {
+            length_m: 100e3,
+            neighbours: 20,
+            bin_m: 160e3,
+            min_per_bin: 10,
+            max_buoy_speed_ms: 1.0,
+        }
+    }
+}
+
+/// The seasons of the report: winter October–May, summer June–September. The paper gives no
+/// definition; its 1993–97 split, N = 28 239 winter to 14 314 summer, is 8 months to 4.
+pub const SEASONS: [(&str, [u32; 2]); 2] = [("winter", [10, 5]), ("summer", [6, 9])];
+
+/// Whether month `m` (1–12) lies in the season [from, to] (wrapping over the year end).
+pub fn in_season(m: u32, [from, to]: [u32; 2]) -> bool {
+    if from <= to {
+        (from..=to).contains(&m)
+    } else {
+        m >= from || m <= to
+    }
+}
+
+/// One buoy-day: the daily velocity from two 00 UTC positions.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BuoyDay {
+    /// Buoy id.
+    pub id: String,
+    /// 00 UTC of the first day.
+    pub t0: NaiveDateTime,
+    /// Plane position of the mid-point, m.
+    pub xy: [f64; 2],
+    /// Velocity in plane axes, true m/s.
+    pub vel: C,
+}
+
+impl BuoyDay {
+    /// The month key of the mid-point (year·12 + month − 1).
+    pub fn month(&self) -> i32 {
+        let t = self.t0 + chrono::Duration::hours(12);
+        t.year() * 12 + t.month0() as i32
+    }
+}
+
+/// What was left out of the buoy-days, and why.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct BuoyCounts {
+    /// Buoys read.
+    pub buoys: usize,
+    /// Buoy-days formed from two 00 UTC records.
+    pub days: usize,
+    /// Buoy-days of buoys flagged stationary (landfast), left out.
+    pub stationary: usize,
+    /// Buoy-days of buoys flagged on land, left out.
+    pub on_land: usize,
+    /// Buoy-days faster than `max_buoy_speed_ms`, left out as bad fixes.
+    pub too_fast: usize,
+    /// Buoy-days outside the run's days.
+    pub outside_run: usize,
+    /// Buoy-days farther than one L from every model cell.
+    pub far_from_cells: usize,
+    /// Buoy-days used.
+    pub used: usize,
+}
+
+/// Daily buoy velocities: from each pair of 00 UTC records a day apart, the displacement in
+/// the plane divided by the map factor at the mid-point (true metres) over 86 400 s.
+pub fn buoy_days(
+    records: &[BuoyRecord],
+    proj: &Projection,
+    opts: &Options,
+    counts: &mut BuoyCounts,
+) -> Vec<BuoyDay> {
+    let mut by_id: BTreeMap<&str, Vec<&BuoyRecord>> = BTreeMap::new();
+    for r in records {
+        by_id.entry(&r.id).or_default().push(r);
+    }
+    counts.buoys = by_id.len();
+    let mut out = vec![];
+    for (id, recs) in by_id {
+        let at: HashMap<NaiveDateTime, &BuoyRecord> = recs.iter().map(|r| (r.time, *r)).collect();
+        let mut times: Vec<NaiveDateTime> = at
+            .keys()
+            .copied()
+            .filter(|t| t.hour() == 0 && t.minute() == 0)
+            .collect();
+        times.sort_unstable();
+        for t0 in times {
+            let Some(b) = at.get(&(t0 + chrono::Duration::days(1))) else {
+                continue;
+            };
+            let a = at[&t0];
+            counts.days += 1;
+            if a.stationary {
+                counts.stationary += 1;
+                continue;
+            }
+            if a.on_land {
+                counts.on_land += 1;
+                continue;
+            }
+            let (xa, ya) = proj.to_xy(a.lat, a.lon);
+            let (xb, yb) = proj.to_xy(b.lat, b.lon);
+            let mid = [(xa + xb) / 2.0, (ya + yb) / 2.0];
+            let k = proj.scale_factor(mid[0], mid[1]);
+            let vel = [(xb - xa) / k / DAY_S, (yb - ya) / k / DAY_S];
+            if vel[0].hypot(vel[1]) > opts.max_buoy_speed_ms {
+                counts.too_fast += 1;
+                continue;
+            }
+            out.push(BuoyDay {
+                id: id.to_string(),
+                t0,
+                xy: mid,
+                vel,
+            });
+        }
+    }
+    out
+}
+
+/// The model cells over one day: daily-mean velocity (displacement over the day / 86 400 s) at
+/// the mid-day position.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ModelDay {
+    /// Mid-day positions, m.
+    pub xy: Vec<[f64; 2]>,
+    /// Daily-mean velocities, m/s.
+    pub vel: Vec<C>,
+    /// Areas at mid-day, m².
+    pub area: Vec<f64>,
+    /// Mean thickness at mid-day, m.
+    pub h: Vec<f64>,
+}
+
+/// Model days keyed by their 00 UTC start: every snapshot at 00 UTC with one a day later.
+/// The mid-day position is the 12 UTC snapshot's, or the mid-point of the day's ends.
+pub fn model_days(t: &Trajectories) -> BTreeMap<NaiveDateTime, ModelDay> {
+    let index: HashMap<i64, usize> = t
+        .times_s
+        .iter()
+        .enumerate()
+        .map(|(k, s)| (s.round() as i64, k))
+        .collect();
+    let mut out = BTreeMap::new();
+    for (k0, &s0) in t.times_s.iter().enumerate() {
+        let when = t.start + chrono::Duration::milliseconds((s0 * 1000.0).round() as i64);
+        if when.hour() != 0 || when.minute() != 0 || when.second() != 0 {
+            continue;
+        }
+        let Some(&k1) = index.get(&((s0 + DAY_S).round() as i64)) else {
+            continue;
+        };
+        let km = index.get(&((s0 + DAY_S / 2.0).round() as i64)).copied();
+        let mut day = ModelDay::default();
+        for r in 0..t.ids.len() {
+            let (a, b) = (t.at(r, k0), t.at(r, k1));
+            if !(t.x[a].is_finite() && t.x[b].is_finite()) {
+                continue;
+            }
+            let m = km.map(|k| t.at(r, k)).filter(|&m| t.x[m].is_finite());
+            let (xy, area, h) = match m {
+                Some(m) => ([t.x[m], t.y[m]], t.area[m], t.h[m]),
+                None => (
+                    [(t.x[a] + t.x[b]) / 2.0, (t.y[a] + t.y[b]) / 2.0],
+                    (t.area[a] + t.area[b]) / 2.0,
+                    (t.h[a] + t.h[b]) / 2.0,
+                ),
+            };
+            day.xy.push(xy);
+            day.vel
+                .push([(t.x[b] - t.x[a]) / DAY_S, (t.y[b] - t.y[a]) / DAY_S]);
+            day.area.push(area);
+            day.h.push(h);
+        }
+        out.insert(when, day);
+    }
+    out
+}
+
+/// SPH interpolation (eq 2, un-normalised) of the day's velocities to `p` from its `n` nearest
+/// cells; `None` when the nearest is farther than L.
+pub fn interpolate(day: &ModelDay, p: [f64; 2], kernel: &Gaussian, n: usize) -> Option<C> {
+    let l = kernel.length();
+    let mut d: Vec<(f64, usize)> = day
+        .xy
+        .iter()
+        .enumerate()
+        .map(|(j, q)| ((q[0] - p[0]).powi(2) + (q[1] - p[1]).powi(2), j))
+        .collect();
+    let n = n.min(d.len());
+    if n == 0 {
+        return None;
+    }
+    d.select_nth_unstable_by(n - 1, |a, b| a.0.total_cmp(&b.0));
+    let near = &d[..n];
+    let closest = near.iter().map(|e| e.0).fold(f64::MAX, f64::min);
+    if closest > l * l {
+        return None;
+    }
+    let mut u = [0.0, 0.0];
+    for &(r2, j) in near {
+        let w = day.area[j] * kernel.w(r2);
+        u[0] += w * day.vel[j][0];
+        u[1] += w * day.vel[j][1];
+    }
+    Some(u)
+}
+
+/// A buoy-day matched with the model.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Matched {
+    /// The buoy-day.
+    pub buoy: BuoyDay,
+    /// The model's daily-mean velocity at the mid-point, m/s.
+    pub model: C,
+}
+
+/// Match buoy-days with a run's model days.
+pub fn match_days(
+    buoys: &[BuoyDay],
+    days: &BTreeMap<NaiveDateTime, ModelDay>,
+    opts: &Options,
+    counts: &mut BuoyCounts,
+) -> Vec<Matched> {
+    let kernel = Gaussian::new(KernelKind::Gaussian, opts.length_m);
+    let mut out = vec![];
+    for b in buoys {
+        let Some(day) = days.get(&b.t0) else {
+            counts.outside_run += 1;
+            continue;
+        };
+        match interpolate(day, b.xy, &kernel, opts.neighbours) {
+            Some(model) => out.push(Matched {
+                buoy: b.clone(),
+                model,
+            }),
+            None => counts.far_from_cells += 1,
+        }
+    }
+    counts.used = out.len();
+    out
+}
+
+/// The daily-mean wind at a buoy mid-point: (W(t₀) + 2W(t₀ + 12 h) + W(t₀ + 24 h))/4.
+pub fn daily_wind(wind: &dyn VectorField, start: NaiveDateTime, b: &BuoyDay) -> C {
+    let s = (b.t0 - start).num_milliseconds() as f64 / 1000.0;
+    let w = |dt: f64| wind.at(s + dt, b.xy[0], b.xy[1]);
+    let (a, m, e) = (w(0.0), w(DAY_S / 2.0), w(DAY_S));
+    [
+        (a[0] + 2.0 * m[0] + e[0]) / 4.0,
+        (a[1] + 2.0 * m[1] + e[1]) / 4.0,
+    ]
+}
+
+fn pair(m: &Matched, w: C) -> Pair {
+    Pair {
+        buoy: m.buoy.vel,
+        model: w,
+        xy: m.buoy.xy,
+        month: m.buoy.month(),
+    }
+}
+
+/// Statistics overall and per season.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Scored {
+    /// Overall.
+    #[serde(flatten)]
+    pub all: Stats,
+    /// Per season (only seasons with at least 3 pairs).
+    pub seasons: BTreeMap<String, Stats>,
+}
+
+/// Score pairs overall and per season.
+pub fn score(pairs: &[Pair], opts: &Options) -> Option<Scored> {
+    let all = stats::stats(pairs, opts.bin_m, opts.min_per_bin)?;
+    let mut seasons = BTreeMap::new();
+    for (name, months) in SEASONS {
+        let sub: Vec<Pair> = pairs
+            .iter()
+            .filter(|p| in_season((p.month.rem_euclid(12) + 1) as u32, months))
+            .copied()
+            .collect();
+        if let Some(s) = stats::stats(&sub, opts.bin_m, opts.min_per_bin) {
+            seasons.insert(name.to_string(), s);
+        }
+    }
+    Some(Scored { all, seasons })
+}
+
+/// The model's pairs.
+pub fn model_pairs(matched: &[Matched]) -> Vec<Pair> {
+    matched.iter().map(|m| pair(m, m.model)).collect()
+}
+
+/// The Thomas (1999) linear model: buoy velocity = c·wind + D, one fit over all pairs.
+pub fn wind_single_fit(matched: &[Matched], wind: &[C]) -> Option<(Fit, Vec<Pair>)> {
+    let z: Vec<C> = matched.iter().map(|m| m.buoy.vel).collect();
+    let fit = complex_fit(wind, &z)?;
+    let pairs = matched
+        .iter()
+        .zip(wind)
+        .map(|(m, g)| pair(m, fit.predict(*g)))
+        .collect();
+    Some((fit, pairs))
+}
+
+/// The Thomas (1999) linear model fitted separately in each 160-km × 1-month bin with at least
+/// `min_per_bin` pairs; pairs in smaller bins are left out.
+pub fn wind_binned_fit(matched: &[Matched], wind: &[C], opts: &Options) -> Vec<Pair> {
+    let mut groups: BTreeMap<(i64, i64, i32), Vec<usize>> = BTreeMap::new();
+    for (k, m) in matched.iter().enumerate() {
+        groups
+            .entry(stats::bin_of(&pair(m, [0.0; 2]), opts.bin_m))
+            .or_default()
+            .push(k);
+    }
+    let mut out = vec![];
+    for idx in groups.values() {
+        if idx.len() < opts.min_per_bin {
+            continue;
+        }
+        let g: Vec<C> = idx.iter().map(|&k| wind[k]).collect();
+        let z: Vec<C> = idx.iter().map(|&k| matched[k].buoy.vel).collect();
+        if let Some(fit) = complex_fit(&g, &z) {
+            out.extend(idx.iter().map(|&k| pair(&matched[k], fit.predict(wind[k]))));
+        }
+    }
+    out
+}
+
+/// One day of the time series (the paper's Fig. 7).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct DailyRow {
+    /// 00 UTC of the day.
+    pub day: String,
+    /// Days since the run start.
+    pub day_of_run: f64,
+    /// Pairs.
+    pub n: usize,
+    /// Speed bias, m/s (NaN → null without pairs).
+    pub speed_bias_ms: Option<f64>,
+    /// RMSD, m/s.
+    pub rmsd_ms: Option<f64>,
+    /// Mean model thickness over all cells, m.
+    pub mean_h_m: f64,
+}
+
+/// The daily time series of N, speed bias, RMSD and mean model thickness.
+pub fn daily_series(
+    matched: &[Matched],
+    days: &BTreeMap<NaiveDateTime, ModelDay>,
+    start: NaiveDateTime,
+) -> Vec<DailyRow> {
+    let mut by_day: BTreeMap<NaiveDateTime, Vec<&Matched>> = BTreeMap::new();
+    for m in matched {
+        by_day.entry(m.buoy.t0).or_default().push(m);
+    }
+    days.iter()
+        .map(|(t, d)| {
+            let ms = by_day.get(t).map(Vec::as_slice).unwrap_or(&[]);
+            let n = ms.len();
+            let speed = |c: C| c[0].hypot(c[1]);
+            let (bias, rmsd) = if n == 0 {
+                (None, None)
+            } else {
+                let b = ms
+                    .iter()
+                    .map(|m| speed(m.model) - speed(m.buoy.vel))
+                    .sum::<f64>()
+                    / n as f64;
+                let r = (ms
+                    .iter()
+                    .map(|m| {
+                        (m.model[0] - m.buoy.vel[0]).powi(2) + (m.model[1] - m.buoy.vel[1]).powi(2)
+                    })
+                    .sum::<f64>()
+                    / n as f64)
+                    .sqrt();
+                (Some(b), Some(r))
+            };
+            DailyRow {
+                day: crate::config::format_time(*t),
+                day_of_run: (*t - start).num_seconds() as f64 / DAY_S,
+                n,
+                speed_bias_ms: bias,
+                rmsd_ms: rmsd,
+                mean_h_m: if d.h.is_empty() {
+                    0.0
+                } else {
+                    d.h.iter().sum::<f64>() / d.h.len() as f64
+                },
+            }
+        })
+        .collect()
+}
+
+/// Everything `validation.json` holds.
+#[derive(Debug, Clone, Serialize)]
+pub struct Validation {
+    /// The model's scores.
+    #[serde(flatten)]
+    pub model: Scored,
+    /// Baselines: `wind_single_fit`, `wind_binned_fit`, `free_drift` (when run).
+    pub baselines: BTreeMap<String, Scored>,
+    /// The single Thomas fit: buoy = c·wind + D.
+    pub wind_fit: Option<Fit>,
+    /// What was left out.
+    pub counts: BuoyCounts,
+    /// Free-drift run's counts, when scored.
+    pub free_drift_counts: Option<BuoyCounts>,
+    /// Settings.
+    pub options: Options,
+    /// Season definitions, months [from, to].
+    pub season_months: BTreeMap<String, [u32; 2]>,
+    /// The run directory and the buoy source.
+    pub run_dir: String,
+    /// The buoy input.
+    pub buoys: String,
+    /// Daily time series.
+    pub daily: Vec<DailyRow>,
+}
+
+/// Validate a run: its trajectories, the buoy records, the wind field that drove it and,
+/// optionally, a free-drift companion run's trajectories.
+pub fn validate(
+    traj: &Trajectories,
+    records: &[BuoyRecord],
+    proj: &Projection,
+    wind: &dyn VectorField,
+    free_drift: Option<&Trajectories>,
+    opts: &Options,
+) -> Result<(Validation, Vec<Matched>)> {
+    let mut counts = BuoyCounts::default();
+    let buoys = buoy_days(records, proj, opts, &mut counts);
+    let days = model_days(traj);
+    if days.is_empty() {
+        bail!(
+            "the run has no whole day from 00 UTC to 00 UTC (snapshots every {} s from {})",
+            traj.times_s
+                .get(1)
+                .map(|t| t - traj.times_s[0])
+                .unwrap_or(0.0),
+            crate::config::format_time(traj.start)
+        );
+    }
+    let matched = match_days(&buoys, &days, opts, &mut counts);
+    let Some(model) = score(&model_pairs(&matched), opts) else {
+        bail!(
+            "fewer than 3 buoy-days match the run ({} buoy-days formed, {} outside the run's days, {} far from the cells)",
+            counts.days,
+            counts.outside_run,
+            counts.far_from_cells
+        );
+    };
+    let winds: Vec<C> = matched
+        .iter()
+        .map(|m| daily_wind(wind, traj.start, &m.buoy))
+        .collect();
+    let mut baselines = BTreeMap::new();
+    let mut wind_fit = None;
+    if let Some((fit, pairs)) = wind_single_fit(&matched, &winds) {
+        wind_fit = Some(fit);
+        if let Some(s) = score(&pairs, opts) {
+            baselines.insert("wind_single_fit".to_string(), s);
+        }
+    }
+    if let Some(s) = score(&wind_binned_fit(&matched, &winds, opts), opts) {
+        baselines.insert("wind_binned_fit".to_string(), s);
+    }
+    let mut free_drift_counts = None;
+    if let Some(fd) = free_drift {
+        let mut c = BuoyCounts::default();
+        let b = buoy_days(records, proj, opts, &mut c);
+        let m = match_days(&b, &model_days(fd), opts, &mut c);
+        if let Some(s) = score(&model_pairs(&m), opts) {
+            baselines.insert("free_drift".to_string(), s);
+        }
+        free_drift_counts = Some(c);
+    }
+    let daily = daily_series(&matched, &days, traj.start);
+    Ok((
+        Validation {
+            model,
+            baselines,
+            wind_fit,
+            counts,
+            free_drift_counts,
+            options: *opts,
+            season_months: SEASONS.iter().map(|(n, m)| (n.to_string(), *m)).collect(),
+            run_dir: String::new(),
+            buoys: String::new(),
+            daily,
+        },
+        matched,
+    ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn seasons_wrap_over_the_year_end() {
+        let winter = SEASONS[0].1;
+        let summer = SEASONS[1].1;
+        let w: Vec<u32> = (1..=12).filter(|&m| in_season(m, winter)).collect();
+        let s: Vec<u32> = (1..=12).filter(|&m| in_season(m, summer)).collect();
+        assert_eq!(w, [1, 2, 3, 4, 5, 10, 11, 12]);
+        assert_eq!(s, [6, 7, 8, 9]);
+    }
+
+    #[test]
+    fn interpolation_of_a_uniform_lattice_flow_has_unit_gain() {
+        // cells on a 100-km lattice all moving at (0.1, −0.05): the un-normalised SPH sum at
+        // L = 100 km returns the flow to the kernel's lattice gain (0.99+)
+        let mut day = ModelDay::default();
+        for i in -10..=10 {
+            for j in -10..=10 {
+                day.xy.push([i as f64 * 100e3, j as f64 * 100e3]);
+                day.vel.push([0.1, -0.05]);
+                day.area.push(1e10);
+                day.h.push(2.0);
+            }
+        }
+        let k = Gaussian::new(KernelKind::Gaussian, 100e3);
+        let u = interpolate(&day, [30e3, -45e3], &k, 20).unwrap();
+        assert!((u[0] / 0.1 - 1.0).abs() < 0.01, "gain {}", u[0] / 0.1);
+        assert!((u[1] / -0.05 - u[0] / 0.1).abs() < 1e-12);
+        // farther than L from every cell: excluded
+        assert!(interpolate(&day, [1200e3, 0.0], &k, 20).is_none());
+    }
+}
