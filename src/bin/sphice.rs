@@ -49,6 +49,23 @@ enum Command {
         #[command(subcommand)]
         what: Prep,
     },
+    /// Score a run against drifting buoys (SPEC §10): writes validation.json, validation.md and
+    /// figures into the run directory. Runs the free-drift baseline into RUN_DIR/free-drift
+    /// unless it is there already, given with --free-drift, or turned off.
+    Validate {
+        /// A run directory (config.toml, trajectories.nc).
+        run_dir: PathBuf,
+        /// Buoys: raw IABP Level-1 CSV files or directories, or one prepared file (default: the
+        /// run's own forcing.buoys).
+        #[arg(long, num_args = 1..)]
+        buoys: Vec<PathBuf>,
+        /// A free-drift run of the same configuration to use as the baseline.
+        #[arg(long, conflicts_with = "no_free_drift")]
+        free_drift: Option<PathBuf>,
+        /// Skip the free-drift baseline.
+        #[arg(long)]
+        no_free_drift: bool,
+    },
     /// Print a scenario's resolved configuration (every default filled in).
     Config {
         /// Scenario file or built-in name.
@@ -248,12 +265,17 @@ fn run(
     out: Option<PathBuf>,
     set: Vec<String>,
     days: Option<f64>,
-) -> Result<()> {
+) -> Result<PathBuf> {
     let mut cfg = scenario::load(scenario_spec, &set)?;
     let out = out.unwrap_or_else(|| PathBuf::from("out").join(&cfg.scenario.name));
     if let Some(d) = days {
         cfg.set_days(d)?;
     }
+    run_config(cfg, &out)?;
+    Ok(out)
+}
+
+fn run_config(cfg: sphice::config::Config, out: &std::path::Path) -> Result<()> {
     let total = Simulation::new(cfg.clone())?.n_full_steps();
     let history = std::env::args().collect::<Vec<_>>().join(" ");
     eprintln!(
@@ -264,7 +286,7 @@ fn run(
         out.display()
     );
     let mut progress = Progress::new(total);
-    let s = run_to_dir(cfg, &out, &history, &mut [&mut progress])?;
+    let s = run_to_dir(cfg, out, &history, &mut [&mut progress])?;
     eprintln!(
         "[sphice] done: {:.2} model days, {} sub-steps ({} rejected), {} rhs evaluations, {:.2} s wall; outputs in {}",
         s["model_days"].as_f64().unwrap_or(0.0),
@@ -277,6 +299,54 @@ fn run(
     Ok(())
 }
 
+/// Validate a run directory, running its free-drift companion first when needed.
+fn validate(
+    run_dir: &std::path::Path,
+    buoys: &[PathBuf],
+    free_drift: Option<PathBuf>,
+    no_free_drift: bool,
+) -> Result<()> {
+    let fd_dir = if no_free_drift {
+        None
+    } else if let Some(d) = free_drift {
+        Some(d)
+    } else {
+        let cfg = sphice::config::Config::load(&run_dir.join("config.toml"), &[])?;
+        let fd_cfg = sphice::validate::free_drift_config(&cfg);
+        let dir = run_dir.join("free-drift");
+        let same = sphice::config::Config::load(&dir.join("config.toml"), &[])
+            .is_ok_and(|c| c == fd_cfg)
+            && dir.join("run.json").exists();
+        if same {
+            eprintln!("[sphice] free-drift baseline: reusing {}", dir.display());
+        } else {
+            eprintln!(
+                "[sphice] free-drift baseline: running the same configuration with the internal stress off"
+            );
+            run_config(fd_cfg, &dir)?;
+        }
+        Some(dir)
+    };
+    let buoys = (!buoys.is_empty()).then_some(buoys);
+    let v = sphice::validate::validate_dir(
+        run_dir,
+        buoys,
+        fd_dir.as_deref(),
+        &sphice::validate::Options::default(),
+    )?;
+    eprintln!(
+        "[sphice] validation against {} buoy-days ({}):\n{}",
+        v.counts.used,
+        v.buoys,
+        sphice::validate::report::headline(&v)
+    );
+    eprintln!(
+        "[sphice] wrote validation.json, validation.md and validation_*.png in {}",
+        run_dir.display()
+    );
+    Ok(())
+}
+
 fn main() {
     let cli = Cli::parse();
     let result = match cli.command {
@@ -285,7 +355,13 @@ fn main() {
             out,
             set,
             days,
-        }) => run(&scenario, out, set, days),
+        }) => run(&scenario, out, set, days).map(|_| ()),
+        Some(Command::Validate {
+            run_dir,
+            buoys,
+            free_drift,
+            no_free_drift,
+        }) => validate(&run_dir, &buoys, free_drift, no_free_drift),
         Some(Command::Prep { what }) => prep(what),
         Some(Command::Plot {
             what: Plot::Domain { dir, out, svg },
@@ -309,6 +385,7 @@ fn main() {
                 scenario::DEFAULT
             );
             run(scenario::DEFAULT, None, vec![], None)
+                .and_then(|dir| validate(&dir, &[], None, false))
         }
     };
     if let Err(e) = result {

@@ -897,6 +897,60 @@ pub fn write_prepared(records: &[BuoyRecord], path: &Path) -> Result<()> {
     write_atomic(path, s.as_bytes())
 }
 
+struct Prepared {
+    tracks: Vec<BuoyTrack>,
+    drops: DropReport,
+    days: Vec<(usize, usize)>,
+    records: Vec<BuoyRecord>,
+    made: usize,
+}
+
+/// Read, flag and resample raw buoy files: the records `sphice prep iabp` writes.
+fn prepare(inputs: &[PathBuf]) -> Result<Prepared> {
+    let (mut tracks, drops) = read_buoys(inputs)?;
+    let land = LandMask::builtin()?;
+    let days: Vec<(usize, usize)> = tracks.par_iter_mut().map(|t| set_flags(t, &land)).collect();
+    let per_buoy: Vec<Vec<BuoyRecord>> = tracks
+        .par_iter()
+        .map(|t| resample_12h(t, DEFAULT_MAX_GAP_H))
+        .collect();
+    let mut records: Vec<BuoyRecord> = per_buoy.into_iter().flatten().collect();
+    let made = records.len();
+    records.retain(|r| r.lat >= PREPARED_LAT_MIN);
+    Ok(Prepared {
+        tracks,
+        drops,
+        days,
+        records,
+        made,
+    })
+}
+
+/// The 12-hourly records of raw IABP files (a directory or a list), as `sphice prep iabp`
+/// makes them, with the rows dropped per reason.
+pub fn records_from_raw(inputs: &[PathBuf]) -> Result<(Vec<BuoyRecord>, DropReport)> {
+    let p = prepare(inputs)?;
+    Ok((p.records, p.drops))
+}
+
+/// Buoy records from a prepared file (`sphice prep iabp`, or `builtin:iabp-2024h1`) or from raw
+/// IABP files: a single file that starts with the prepared header is prepared.
+pub fn load_records(inputs: &[PathBuf]) -> Result<Vec<BuoyRecord>> {
+    if let [one] = inputs {
+        if one.as_os_str() == "builtin:iabp-2024h1" {
+            return crate::forcing::load_buoys("builtin:iabp-2024h1");
+        }
+        if one.is_file() {
+            let head = fs::read_to_string(one)
+                .with_context(|| format!("cannot read {}", one.display()))?;
+            if head.lines().next().map(str::trim_end) == Some(PREPARED_HEADER) {
+                return parse_prepared(&head, &one.display().to_string());
+            }
+        }
+    }
+    Ok(records_from_raw(inputs)?.0)
+}
+
 /// Reads a prepared CSV written by [`write_prepared`]; errors name the file, the line and the
 /// column.
 pub fn read_prepared(path: &Path) -> Result<Vec<BuoyRecord>> {
@@ -987,16 +1041,13 @@ pub fn parse_prepared(text: &str, file: &str) -> Result<Vec<BuoyRecord>> {
 /// and writes the records north of [`PREPARED_LAT_MIN`] to the prepared file `out` (see
 /// [`write_prepared`]).
 pub fn prep_iabp(inputs: &[PathBuf], out: &Path) -> Result<PrepSummary> {
-    let (mut tracks, drops) = read_buoys(inputs)?;
-    let land = LandMask::builtin()?;
-    let days: Vec<(usize, usize)> = tracks.par_iter_mut().map(|t| set_flags(t, &land)).collect();
-    let per_buoy: Vec<Vec<BuoyRecord>> = tracks
-        .par_iter()
-        .map(|t| resample_12h(t, DEFAULT_MAX_GAP_H))
-        .collect();
-    let mut records: Vec<BuoyRecord> = per_buoy.into_iter().flatten().collect();
-    let made = records.len();
-    records.retain(|r| r.lat >= PREPARED_LAT_MIN);
+    let Prepared {
+        tracks,
+        drops,
+        days,
+        records,
+        made,
+    } = prepare(inputs)?;
     write_prepared(&records, out)?;
     let file_size = fs::metadata(out)
         .with_context(|| format!("cannot stat {}", out.display()))?

@@ -11,6 +11,7 @@
 
 mod domain;
 pub mod inputs;
+pub mod validation;
 
 use std::ops::Range;
 use std::path::{Path, PathBuf};

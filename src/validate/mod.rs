@@ -3,6 +3,7 @@
 //! mid-points, the statistics of [`stats`], seasons, and the baselines that give the model's
 //! skill a meaning: the wind itself through the Thomas (1999) linear model, and free drift.
 
+pub mod report;
 pub mod stats;
 
 use std::collections::{BTreeMap, HashMap};
@@ -535,9 +536,223 @@ pub fn validate(
     ))
 }
 
+/// The free-drift companion of a run: the same configuration with the internal stress off.
+pub fn free_drift_config(cfg: &crate::config::Config) -> crate::config::Config {
+    let mut c = cfg.clone();
+    c.physics.rheology = crate::config::RheologyKind::FreeDrift;
+    c.scenario.name = format!("{}-free-drift", cfg.scenario.name);
+    c
+}
+
+/// Validate the run in `dir` against `buoys` (raw IABP files or a prepared file; default the
+/// run's own `forcing.buoys`), with the free-drift run in `free_drift_dir` as a baseline, and
+/// write `validation.json`, `validation.md` and the figures into `dir`.
+pub fn validate_dir(
+    dir: &std::path::Path,
+    buoys: Option<&[std::path::PathBuf]>,
+    free_drift_dir: Option<&std::path::Path>,
+    opts: &Options,
+) -> Result<Validation> {
+    use anyhow::Context;
+    let cfg = crate::config::Config::load(&dir.join("config.toml"), &[])
+        .with_context(|| format!("{} is not a run directory", dir.display()))?;
+    let traj = Trajectories::read(&dir.join("trajectories.nc"))?;
+    let (records, source) = match buoys {
+        Some(paths) => (
+            crate::io::iabp::load_records(paths)?,
+            paths
+                .iter()
+                .map(|p| p.display().to_string())
+                .collect::<Vec<_>>()
+                .join(" "),
+        ),
+        None => (
+            crate::forcing::load_buoys(&cfg.forcing.buoys)?,
+            cfg.forcing.buoys.clone(),
+        ),
+    };
+    let proj = Projection::from_config(&cfg);
+    let wind = crate::forcing::from_config(&cfg, &cfg.wind, crate::forcing::Role::Wind)
+        .context("the run's wind, for the wind baseline")?;
+    let fd = free_drift_dir
+        .map(|d| Trajectories::read(&d.join("trajectories.nc")))
+        .transpose()
+        .context("the free-drift run")?;
+    let (mut v, matched) = validate(&traj, &records, &proj, wind.as_ref(), fd.as_ref(), opts)?;
+    v.run_dir = dir.display().to_string();
+    v.buoys = source;
+    let geo_path = dir.join("domain.geojson");
+    let geography = if geo_path.exists() {
+        Some(crate::plot::inputs::read_domain_geojson(&geo_path)?)
+    } else {
+        None
+    };
+    report::write(dir, &v, &matched, &cfg.scenario.name, geography.as_ref())?;
+    Ok(v)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    use crate::geo::Ellipsoid;
+
+    fn rec(id: &str, t: NaiveDateTime, lat: f64, lon: f64) -> BuoyRecord {
+        BuoyRecord {
+            id: id.into(),
+            time: t,
+            lat,
+            lon,
+            bp: None,
+            ibp: 1013.0,
+            iwind_e: None,
+            iwind_n: None,
+            ita_2m: None,
+            iice_c: None,
+            stationary: false,
+            on_land: false,
+        }
+    }
+
+    fn day(d: u32, h: u32) -> NaiveDateTime {
+        chrono::NaiveDate::from_ymd_opt(2024, 1, d)
+            .unwrap()
+            .and_hms_opt(h, 0, 0)
+            .unwrap()
+    }
+
+    #[test]
+    fn buoy_velocity_is_the_true_distance_per_day() {
+        // 85.0°N → 85.5°N along 0°E in a day: the meridian arc on WGS84,
+        // M(φ) = a(1 − e²)/(1 − e² sin²φ)^{3/2}, over 0.5°
+        let e = Ellipsoid::WGS84;
+        let phi = 85.25f64.to_radians();
+        let m = e.a * (1.0 - e.e * e.e) / (1.0 - (e.e * phi.sin()).powi(2)).powf(1.5);
+        let want = m * 0.5f64.to_radians() / DAY_S;
+        let proj = Projection::polar_stereographic(e);
+        let records = [
+            rec("a", day(1, 0), 85.0, 0.0),
+            rec("a", day(1, 12), 85.25, 0.0),
+            rec("a", day(2, 0), 85.5, 0.0),
+            // a buoy with one 00 UTC record only gives no day
+            rec("b", day(1, 0), 80.0, 30.0),
+            rec("b", day(1, 12), 80.1, 30.0),
+        ];
+        let mut c = BuoyCounts::default();
+        let days = buoy_days(&records, &proj, &Options::default(), &mut c);
+        assert_eq!((c.buoys, c.days, days.len()), (2, 1, 1));
+        let v = days[0].vel;
+        let speed = v[0].hypot(v[1]);
+        // the chord in the conformal plane over the map factor at the mid-point: second order
+        assert!(
+            (speed / want - 1.0).abs() < 2e-5,
+            "{speed} m/s against the arc's {want} m/s"
+        );
+        // northward along 0°E is the plane's +y... rotated: 0°E is 45° east of the central
+        // meridian (−45°), and north points to the pole, so the direction is (−sin 45°, cos 45°)
+        let dir = proj.en_to_xy(0.0, 0.0, 1.0);
+        assert!((v[0] / speed - dir.0).abs() < 1e-3 && (v[1] / speed - dir.1).abs() < 1e-3);
+        // flagged and implausible buoys are counted, not used
+        let mut fast = records[..3].to_vec();
+        fast[2].lat = 89.0;
+        let mut still = records[..3].to_vec();
+        for r in &mut still {
+            r.stationary = true;
+        }
+        let mut c = BuoyCounts::default();
+        assert!(buoy_days(&fast, &proj, &Options::default(), &mut c).is_empty());
+        assert_eq!(c.too_fast, 1);
+        let mut c = BuoyCounts::default();
+        assert!(buoy_days(&still, &proj, &Options::default(), &mut c).is_empty());
+        assert_eq!(c.stationary, 1);
+    }
+
+    #[test]
+    fn a_model_moving_with_the_buoys_scores_perfectly() {
+        // cells on a 100-km lattice around the pole drift uniformly, at a velocity that turns
+        // from day to day (plane metres per second); buoys among them drift so their true
+        // velocity is the same. The interpolation gain is uniform on the lattice, so R² = 1,
+        // θ = 0 and A is the gain.
+        let proj = Projection::polar_stereographic(Ellipsoid::WGS84);
+        let n_days = 6;
+        let vel = |d: usize| {
+            let a = 1.1 * d as f64;
+            [0.05 * a.cos() + 0.01, 0.08 * a.sin()]
+        };
+        // plane offset of the lattice at time s
+        let offset = |s: f64| {
+            let mut o = [0.0, 0.0];
+            for d in 0..n_days {
+                let dt = (s - d as f64 * DAY_S).clamp(0.0, DAY_S);
+                o[0] += vel(d)[0] * dt;
+                o[1] += vel(d)[1] * dt;
+            }
+            o
+        };
+        let times_s: Vec<f64> = (0..=2 * n_days).map(|k| k as f64 * DAY_S / 2.0).collect();
+        let mut t = Trajectories {
+            start: day(1, 0),
+            times_s: times_s.clone(),
+            ids: vec![],
+            x: vec![],
+            y: vec![],
+            h: vec![],
+            a: vec![],
+            area: vec![],
+        };
+        for i in -8..=8 {
+            for j in -8..=8 {
+                t.ids.push(t.ids.len() as u64);
+                for &s in &times_s {
+                    let o = offset(s);
+                    t.x.push(i as f64 * 100e3 + o[0]);
+                    t.y.push(j as f64 * 100e3 + o[1]);
+                    t.h.push(2.0);
+                    t.a.push(1.0);
+                    t.area.push(1e10);
+                }
+            }
+        }
+        let mut records = vec![];
+        for (b, start) in [[120e3, -340e3], [-260e3, 30e3], [410e3, 150e3], [0.0, 0.0]]
+            .iter()
+            .enumerate()
+        {
+            let mut p = *start;
+            for d in 0..=n_days {
+                let (lat, lon) = proj.to_latlon(p[0], p[1]);
+                records.push(rec(&format!("b{b}"), day(1 + d as u32, 0), lat, lon));
+                // a true displacement of v·1 day is k·v·1 day on the map
+                let v = vel(d);
+                let k = proj.scale_factor(p[0] + v[0] * DAY_S / 2.0, p[1] + v[1] * DAY_S / 2.0);
+                p = [p[0] + k * v[0] * DAY_S, p[1] + k * v[1] * DAY_S];
+            }
+        }
+        let wind = crate::forcing::Uniform([10.0, 0.0]);
+        let (v, matched) = validate(&t, &records, &proj, &wind, None, &Options::default()).unwrap();
+        assert_eq!(matched.len(), 4 * n_days);
+        let s = &v.model.all;
+        for m in &matched {
+            let d = (m.buoy.t0 - day(1, 0)).num_days() as usize;
+            let (b, w) = (m.buoy.vel, m.model);
+            // the buoy velocity is the true one to the chord's second-order error
+            assert!((b[0] - vel(d)[0]).abs() < 1e-5 && (b[1] - vel(d)[1]).abs() < 1e-5);
+            // the model is the lattice velocity times the gain
+            assert!((w[0] - s.scale * b[0]).abs() < 1e-3 * 0.06, "{w:?} {b:?}");
+        }
+        assert!((s.scale - 1.0).abs() < 0.01, "gain {}", s.scale);
+        assert!(s.angle_bias_deg.abs() < 0.05, "θ = {}", s.angle_bias_deg);
+        assert!(s.r2 > 0.9999, "R² = {}", s.r2);
+        assert!(s.rmsd_ms < 0.001, "RMSD {}", s.rmsd_ms);
+        assert_eq!(v.daily.len(), n_days);
+        assert!(
+            v.daily
+                .iter()
+                .all(|r| r.n == 4 && (r.mean_h_m - 2.0).abs() < 1e-12)
+        );
+        // a steady, uniform wind has no variance to regress on: no wind baseline, no panic
+        assert!(!v.baselines.contains_key("wind_single_fit"));
+    }
 
     #[test]
     fn seasons_wrap_over_the_year_end() {
