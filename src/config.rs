@@ -166,6 +166,22 @@ pub enum CoastDistanceKind {
     Polyline,
 }
 
+/// Interpolation of h and A to the stress points (SPEC §4.1 step 1).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum StressInterpolation {
+    /// The un-normalised eq-2 sum Σ a W f (SPEC literal). Over the 20 neighbours at L = 1.5Δx
+    /// its gain is about 0.94, so a compact pack (A = 1) gets A_p ≈ 0.94 and, through
+    /// exp(−C(1 − A)), only 30 % of its strength.
+    #[default]
+    Literal,
+    /// Shepard-normalised Σ a W f / Σ a W: exact for uniform fields, biased toward the parent
+    /// cell for gradients (85 % of a linear thickness gradient at the stress points).
+    Shepard,
+    /// Moving least squares, linear: exact for linear fields; A clipped to [0, 1], h ≥ 0.
+    Linear,
+}
+
 /// Momentum balance and rheology parameters (Table 1, SPEC §1.4, §3–§5).
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
@@ -303,8 +319,10 @@ pub struct SphConfig {
     pub smooth_ice: bool,
     /// Number of neighbours (Table 1: 20).
     pub neighbours: usize,
-    /// Shepard-normalise the interpolation sums (h, A at stress points) **[DEC]** false.
+    /// Shepard-normalise the velocity smoothing sums **[DEC]** false.
     pub shepard: bool,
+    /// How h and A are interpolated to the stress points **[DEC]**.
+    pub stress_interpolation: StressInterpolation,
     /// Replace ∇W by M⁻¹∇W in gradient sums **[DEC]** false.
     pub gradient_correction: bool,
     /// Reference velocity at stress points.
@@ -329,6 +347,7 @@ impl Default for SphConfig {
             smooth_ice: true,
             neighbours: 20,
             shepard: false,
+            stress_interpolation: StressInterpolation::default(),
             gradient_correction: false,
             stress_ref: StressRefKind::Parent,
             advect: AdvectKind::Sph,

@@ -7,7 +7,8 @@ use rayon::prelude::*;
 
 use crate::cells::Cells;
 use crate::config::{
-    AdvectKind, CoastDistanceKind, Config, CoriolisKind, DivergenceUpdate, StressRefKind,
+    AdvectKind, CoastDistanceKind, Config, CoriolisKind, DivergenceUpdate, StressInterpolation,
+    StressRefKind,
 };
 use crate::forcing::VectorField;
 use crate::geo::{Basin, Projection, coriolis};
@@ -52,7 +53,7 @@ pub struct MomentumParams {
     /// Advecting velocity.
     pub advect: AdvectKind,
     /// Shepard-normalise the interpolation of h, A to stress points.
-    pub shepard: bool,
+    pub stress_interpolation: StressInterpolation,
     /// Gradient correction in the strain-rate sums.
     pub gradient_correction: bool,
     /// Thickness of coastal points, m.
@@ -91,7 +92,7 @@ impl MomentumParams {
             stress_offset: cfg.domain.stress_offset_m.expect("resolved"),
             stress_ref: cfg.sph.stress_ref,
             advect: cfg.sph.advect,
-            shepard: cfg.sph.shepard,
+            stress_interpolation: cfg.sph.stress_interpolation,
             gradient_correction: cfg.sph.gradient_correction,
             coast_h: p.coast_h_m,
             coast_a: p.coast_a,
@@ -168,6 +169,12 @@ struct StressPointSums {
     h: f64,
     conc: f64,
     w: f64,
+    /// First and second weighted moments of the offsets r_k − q: Σ aW e, Σ aW e eᵀ.
+    me: [f64; 2],
+    mee: [f64; 3],
+    /// Σ aW h e, Σ aW A e.
+    he: [f64; 2],
+    ae: [f64; 2],
     wu: f64,
     wv: f64,
     gu: [f64; 2],
@@ -180,12 +187,34 @@ impl StressPointSums {
     /// Add generator `k` with kernel value `w`, gradient factor `gr` and offset (dx, dy) = q − r_k.
     #[inline]
     #[allow(clippy::too_many_arguments)]
-    fn add(&mut self, w: f64, gr: f64, dx: f64, dy: f64, k: usize, pts: &Points, correct: bool) {
+    fn add(
+        &mut self,
+        w: f64,
+        gr: f64,
+        dx: f64,
+        dy: f64,
+        k: usize,
+        pts: &Points,
+        correct: bool,
+        linear: bool,
+    ) {
         let a = pts.area[k];
         let wa = a * w;
         self.h += wa * pts.h[k];
         self.conc += wa * pts.conc[k];
         self.w += wa;
+        if linear {
+            let (ex, ey) = (-dx, -dy);
+            self.me[0] += wa * ex;
+            self.me[1] += wa * ey;
+            self.mee[0] += wa * ex * ex;
+            self.mee[1] += wa * ex * ey;
+            self.mee[2] += wa * ey * ey;
+            self.he[0] += wa * pts.h[k] * ex;
+            self.he[1] += wa * pts.h[k] * ey;
+            self.ae[0] += wa * pts.conc[k] * ex;
+            self.ae[1] += wa * pts.conc[k] * ey;
+        }
         self.wu += wa * pts.u[k];
         self.wv += wa * pts.v[k];
         let ga = a * gr;
@@ -204,12 +233,39 @@ impl StressPointSums {
         }
     }
 
+    /// h and A at the stress point by weighted linear least squares over the generators:
+    /// f(q) = c₀ of the fit f_k ≈ c₀ + c·(r_k − q). Falls back to Shepard when the moment
+    /// matrix is near singular. A is clipped to [0, 1] and h to ≥ 0 (a fit may overshoot).
+    fn linear_h_a(&self) -> (f64, f64) {
+        let (s0, [sx, sy], [sxx, sxy, syy]) = (self.w, self.me, self.mee);
+        // c₀ = (F₀ − [Sx Sy] B⁻¹ [Fx Fy]ᵀ) / (S₀ − [Sx Sy] B⁻¹ [Sx Sy]ᵀ), B = [[Sxx Sxy][Sxy Syy]]
+        let det = sxx * syy - sxy * sxy;
+        let scale = (sxx + syy) * (sxx + syy);
+        if det.is_nan() || det <= 1e-9 * scale {
+            return (self.h / s0, self.conc / s0);
+        }
+        let binv = |fx: f64, fy: f64| ((syy * fx - sxy * fy) / det, (sxx * fy - sxy * fx) / det);
+        let (gx, gy) = binv(sx, sy);
+        let denom = s0 - (sx * gx + sy * gy);
+        if denom.is_nan() || denom <= 1e-9 * s0 {
+            return (self.h / s0, self.conc / s0);
+        }
+        let c0 = |f0: f64, fe: [f64; 2]| {
+            let (bx, by) = binv(fe[0], fe[1]);
+            (f0 - (sx * bx + sy * by)) / denom
+        };
+        (
+            c0(self.h, self.he).max(0.0),
+            c0(self.conc, self.ae).clamp(0.0, 1.0),
+        )
+    }
+
     /// The stress from these sums, for a parent cell with velocity (ui, vi).
     fn stress(&self, p: &MomentumParams, rheology: &dyn Rheology, ui: f64, vi: f64) -> Stress {
-        let (h, a) = if p.shepard && self.w > 0.0 {
-            (self.h / self.w, self.conc / self.w)
-        } else {
-            (self.h, self.conc)
+        let (h, a) = match p.stress_interpolation {
+            StressInterpolation::Shepard if self.w > 0.0 => (self.h / self.w, self.conc / self.w),
+            StressInterpolation::Linear if self.w > 0.0 => self.linear_h_a(),
+            _ => (self.h, self.conc),
         };
         let (ur, vr) = match p.stress_ref {
             StressRefKind::Parent => (ui, vi),
@@ -427,6 +483,7 @@ impl Dynamics {
         let d = self.params.stress_offset;
         let offsets = [[d, 0.0], [-d, 0.0], [0.0, d], [0.0, -d]];
         let mut sums = [StressPointSums::default(); 4];
+        let linear = self.params.stress_interpolation == StressInterpolation::Linear;
         for &kk in nb {
             let kk = kk as usize;
             let (dx, dy) = (xi - pts.x[kk], yi - pts.y[kk]);
@@ -440,6 +497,7 @@ impl Dynamics {
                     kk,
                     pts,
                     self.params.gradient_correction,
+                    linear,
                 );
             }
         }
@@ -635,5 +693,63 @@ mod tests {
         }
         // the free edges do feel a force: the test can fail
         assert!(edge_max > 1e-3 * scale);
+    }
+
+    /// Ice at rest with a thickness rising linearly along x: the strain rates vanish, so the
+    /// stress is the isotropic −P/2 (Hibler 1979, P_r = P) and its divergence is the analytic
+    /// −∇P/2 = −(P* ∂h/∂x / 2, 0). This pins the magnitude of the whole chain (h and A to the
+    /// stress points, the strength, the four-point gradient) for each interpolation.
+    /// The literal un-normalised sums have a gain of about 0.94 over 20 neighbours at
+    /// L = 1.5Δx; through exp(−C(1 − A)) with C = 20 that leaves 30 % of the strength of a
+    /// compact pack (the bug this test found). Shepard fixes A but pulls the interpolated h
+    /// toward the parent cell: 85 % of the gradient. The linear (MLS) fit is exact.
+    fn strength_gradient_at_rest(si: StressInterpolation) -> f64 {
+        let mut cfg = Config::from_toml_str("", &[]).unwrap();
+        cfg.grid.nx = 24;
+        cfg.grid.ny = 24;
+        cfg.ice = IceInit::Uniform { h_m: 2.0, a: 1.0 };
+        cfg.wind = VectorFieldConfig::Zero;
+        cfg.sph.stress_interpolation = si;
+        let d = dynamics(&cfg);
+        let mut init = crate::scenario::build(&cfg).unwrap();
+        let g = 1e-6; // 1 m of thickness per 1000 km
+        let x0 = init.cells.x[0];
+        for i in 0..init.cells.len() {
+            init.cells.h[i] = 2.0 + g * (init.cells.x[i] - x0);
+        }
+        let mut y = vec![];
+        init.cells.pack(&mut y);
+        let mut pts = Points::default();
+        d.points(&init.cells, &y, &mut pts);
+        let nl = NeighbourLists::build(&pts.x, &pts.y, pts.n_cells, 20);
+        let want = -cfg.physics.p_star * g / 2.0;
+        let (mut lo, mut hi) = (f64::MAX, f64::MIN);
+        for j in 8..16 {
+            for i in 8..16 {
+                let t = d.terms(0.0, j * 24 + i, nl.of(j * 24 + i), &pts);
+                let r = t.stress_div[0] / want;
+                (lo, hi) = (lo.min(r), hi.max(r));
+                assert!(
+                    t.stress_div[1].abs() < 1e-6 * want.abs(),
+                    "{si:?} cell ({i},{j}): y component {}",
+                    t.stress_div[1]
+                );
+            }
+        }
+        assert!(
+            hi - lo < 1e-6,
+            "{si:?}: ratio varies {lo}..{hi} over the interior"
+        );
+        lo
+    }
+
+    #[test]
+    fn ice_at_rest_feels_minus_half_the_strength_gradient() {
+        let linear = strength_gradient_at_rest(StressInterpolation::Linear);
+        assert!((linear - 1.0).abs() < 1e-9, "linear: {linear}");
+        let shepard = strength_gradient_at_rest(StressInterpolation::Shepard);
+        assert!((0.80..0.90).contains(&shepard), "shepard: {shepard}");
+        let literal = strength_gradient_at_rest(StressInterpolation::Literal);
+        assert!((0.25..0.35).contains(&literal), "literal: {literal}");
     }
 }
