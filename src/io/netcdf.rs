@@ -85,10 +85,13 @@ pub fn parse_cf_time_units(units: &str) -> Result<(f64, NaiveDateTime)> {
     };
     let (unit, rest) = units.split_once(" since ").ok_or_else(bad)?;
     let scale = time_unit_seconds(unit.trim()).ok_or_else(bad)?;
-    let rest = rest.trim().replace('T', " ");
     let mut parts = rest.split_whitespace();
-    let date = parts.next().ok_or_else(bad)?;
-    let time = parts.next().unwrap_or("0:0:0");
+    let first = parts.next().ok_or_else(bad)?;
+    // `2000-01-01T06:30:00Z`: the date and the time in one token
+    let (date, time) = match first.split_once('T') {
+        Some((d, t)) => (d, t),
+        None => (first, parts.next().unwrap_or("0:0:0")),
+    };
     let zone = parts.next();
     if let Some(z) = zone
         && !matches!(

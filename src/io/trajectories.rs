@@ -452,6 +452,10 @@ pub struct Trajectories {
     pub x: Vec<f64>,
     /// Plane y, m.
     pub y: Vec<f64>,
+    /// Velocity along x, m/s.
+    pub u: Vec<f64>,
+    /// Velocity along y, m/s.
+    pub v: Vec<f64>,
     /// Mean thickness, m.
     pub h: Vec<f64>,
     /// Compactness.
@@ -488,6 +492,8 @@ impl Trajectories {
             ids,
             x: var("x")?,
             y: var("y")?,
+            u: var("u")?,
+            v: var("v")?,
             h: var("h")?,
             a: var("a")?,
             area: var("area")?,

@@ -63,15 +63,19 @@ pub struct Initial {
     pub dynamics: Dynamics,
 }
 
+/// The basin (domain, coastline, coastal points) of a resolved configuration.
+pub fn basin(cfg: &Config) -> Result<Basin> {
+    if cfg.domain.kind == DomainKind::Region {
+        domain::build_region(cfg, &Projection::from_config(cfg))
+    } else {
+        Ok(Basin::from_config(cfg))
+    }
+}
+
 /// Build the initial state of a resolved configuration.
 pub fn build(cfg: &Config) -> Result<Initial> {
-    let proj = Projection::from_config(cfg);
     let region = cfg.domain.kind == DomainKind::Region;
-    let basin = if region {
-        domain::build_region(cfg, &proj)?
-    } else {
-        Basin::from_config(cfg)
-    };
+    let basin = basin(cfg)?;
     let coast_index = NearestPoint::new(&basin.coast_x, &basin.coast_y);
     let min_coast = cfg.domain.min_coast_distance_m.expect("resolved");
     let thickness = match &cfg.ice {

@@ -696,6 +696,8 @@ mod tests {
             ids: vec![],
             x: vec![],
             y: vec![],
+            u: vec![],
+            v: vec![],
             h: vec![],
             a: vec![],
             area: vec![],
@@ -707,6 +709,8 @@ mod tests {
                     let o = offset(s);
                     t.x.push(i as f64 * 100e3 + o[0]);
                     t.y.push(j as f64 * 100e3 + o[1]);
+                    t.u.push(0.0);
+                    t.v.push(0.0);
                     t.h.push(2.0);
                     t.a.push(1.0);
                     t.area.push(1e10);
