@@ -15,6 +15,7 @@ pub mod config;
 pub mod dynamics;
 pub mod forcing;
 pub mod geo;
+pub mod grid;
 pub mod integrate;
 pub mod io;
 pub mod numeric;

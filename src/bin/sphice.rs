@@ -66,6 +66,24 @@ enum Command {
         #[arg(long)]
         no_free_drift: bool,
     },
+    /// Interpolate a run's u, v, h and A to a regular EPSG:3413 grid (SPH eq 2) and write a
+    /// CF-1.8 NetCDF file (default RUN_DIR/grid.nc).
+    Grid {
+        /// A run directory (config.toml, trajectories.nc).
+        run_dir: PathBuf,
+        /// Grid spacing: 25km, 500m, 25000 (m).
+        #[arg(long, default_value = "25km")]
+        spacing: String,
+        /// SPH length scale (default the run's sph.length_scale_m).
+        #[arg(long)]
+        length: Option<String>,
+        /// Grid every N-th output time (default 1: all).
+        #[arg(long, default_value_t = 1)]
+        every: usize,
+        /// Output file.
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
     /// Print a scenario's resolved configuration (every default filled in).
     Config {
         /// Scenario file or built-in name.
@@ -363,6 +381,29 @@ fn main() {
             no_free_drift,
         }) => validate(&run_dir, &buoys, free_drift, no_free_drift),
         Some(Command::Prep { what }) => prep(what),
+        Some(Command::Grid {
+            run_dir,
+            spacing,
+            length,
+            every,
+            out,
+        }) => (|| {
+            let spacing = sphice::grid::parse_length(&spacing)?;
+            let length = length.map(|l| sphice::grid::parse_length(&l)).transpose()?;
+            let t0 = std::time::Instant::now();
+            let g = sphice::grid::grid_dir(&run_dir, spacing, length, every, out.as_deref())?;
+            eprintln!(
+                "[sphice] gridded {} times on {} × {} nodes at {} km (L = {} km) in {:.1} s -> {}",
+                g.times_s.len(),
+                g.grid.nx,
+                g.grid.ny,
+                spacing / 1e3,
+                g.length_m / 1e3,
+                t0.elapsed().as_secs_f64(),
+                out.unwrap_or_else(|| run_dir.join("grid.nc")).display()
+            );
+            Ok(())
+        })(),
         Some(Command::Plot {
             what: Plot::Domain { dir, out, svg },
         }) => {
