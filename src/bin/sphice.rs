@@ -96,6 +96,47 @@ enum Command {
 
 #[derive(Subcommand)]
 enum Plot {
+    /// Every cell's track over a period, with a dot at its end (the paper's Fig. 4); with
+    /// --grid-mean, the period's mean velocity on a 150-km grid as arrows (Fig. 5).
+    Trajectories {
+        /// A run directory.
+        dir: PathBuf,
+        /// Start of the period (ISO date or datetime; default the run start).
+        #[arg(long)]
+        from: Option<String>,
+        /// Length of the period, days.
+        #[arg(long, default_value_t = 10.0)]
+        days: f64,
+        /// Overlay the mean velocity on a regular grid as arrows.
+        #[arg(long)]
+        grid_mean: bool,
+        /// Output image (default DIR/trajectories_FROM_Nd.png).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Write SVG instead of PNG.
+        #[arg(long)]
+        svg: bool,
+    },
+    /// A filled map of a gridded field (u, v, speed, h, a) at one output time.
+    Field {
+        /// A run directory.
+        dir: PathBuf,
+        /// The field: u, v, speed, h or a.
+        #[arg(long, default_value = "h")]
+        var: String,
+        /// Time (ISO date or datetime; the nearest output is drawn; default the start).
+        #[arg(long)]
+        time: Option<String>,
+        /// Grid spacing: 25km, 50000, ...
+        #[arg(long, default_value = "25km")]
+        spacing: String,
+        /// Output image (default DIR/field_VAR_TIME.png).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Write SVG instead of PNG.
+        #[arg(long)]
+        svg: bool,
+    },
     /// The geography of a run: coastline, domain, open boundaries, coastal points, cells, and
     /// one cell's neighbours with the circle of radius L (Fig. 3 of the paper).
     Domain {
@@ -402,6 +443,47 @@ fn main() {
                 t0.elapsed().as_secs_f64(),
                 out.unwrap_or_else(|| run_dir.join("grid.nc")).display()
             );
+            Ok(())
+        })(),
+        Some(Command::Plot {
+            what:
+                Plot::Trajectories {
+                    dir,
+                    from,
+                    days,
+                    grid_mean,
+                    out,
+                    svg,
+                },
+        }) => {
+            let ext = if svg { "svg" } else { "png" };
+            let tag = from.as_deref().unwrap_or("start").replace(':', "");
+            let out = out.unwrap_or_else(|| {
+                dir.join(format!(
+                    "trajectories_{tag}_{days}d{}.{ext}",
+                    if grid_mean { "_mean" } else { "" }
+                ))
+            });
+            sphice::plot::maps::plot_trajectories(&dir, from.as_deref(), days, grid_mean, &out, svg)
+                .map(|()| eprintln!("[sphice] wrote {}", out.display()))
+        }
+        Some(Command::Plot {
+            what:
+                Plot::Field {
+                    dir,
+                    var,
+                    time,
+                    spacing,
+                    out,
+                    svg,
+                },
+        }) => (|| {
+            let spacing = sphice::grid::parse_length(&spacing)?;
+            let ext = if svg { "svg" } else { "png" };
+            let tag = time.as_deref().unwrap_or("start").replace(':', "");
+            let out = out.unwrap_or_else(|| dir.join(format!("field_{var}_{tag}.{ext}")));
+            sphice::plot::maps::plot_field(&dir, &var, time.as_deref(), spacing, &out, svg)?;
+            eprintln!("[sphice] wrote {}", out.display());
             Ok(())
         })(),
         Some(Command::Plot {

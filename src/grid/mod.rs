@@ -161,7 +161,8 @@ pub fn grid_dir(
         .with_context(|| format!("{} is not a run directory", dir.display()))?;
     let basin = crate::scenario::basin(&cfg)?;
     let traj = Trajectories::read(&dir.join("trajectories.nc"))?;
-    let g = grid_run(&cfg, &basin, &traj, spacing, length, every)?;
+    let times: Vec<usize> = (0..traj.times_s.len()).step_by(every.max(1)).collect();
+    let g = grid_run(&cfg, &basin, &traj, spacing, length, &times)?;
     let proj = Projection::from_config(&cfg);
     let path = out.map_or_else(|| dir.join("grid.nc"), Path::to_path_buf);
     write_grid_nc(
@@ -190,15 +191,15 @@ pub const VARS: [(&str, &str, &str, Option<&str>); 4] = [
     ("a", "1", "ice compactness", Some("sea_ice_area_fraction")),
 ];
 
-/// Interpolate a run's trajectories to a grid of `spacing` over its domain, every `every`-th
-/// output time.
+/// Interpolate a run's trajectories to a grid of `spacing` over its domain at the output times
+/// `times` (indices into the trajectory times).
 pub fn grid_run(
     cfg: &Config,
     basin: &Basin,
     traj: &Trajectories,
     spacing: f64,
     length: Option<f64>,
-    every: usize,
+    times: &[usize],
 ) -> Result<GridFields> {
     ensure!(spacing > 0.0, "the grid spacing must be positive");
     let length = length.unwrap_or(cfg.sph.length_scale_m.unwrap_or(1.5 * cfg.grid.dx_m));
@@ -235,8 +236,12 @@ pub fn grid_run(
         values: Default::default(),
         length_m: length,
     };
-    let nt = traj.times_s.len();
-    for k in (0..nt).step_by(every.max(1)) {
+    for &k in times {
+        ensure!(
+            k < traj.times_s.len(),
+            "output time {k} asked for; the run has {}",
+            traj.times_s.len()
+        );
         let (mut xy, mut area) = (vec![], vec![]);
         let mut fields: [Vec<f64>; 4] = Default::default();
         for r in 0..traj.ids.len() {

@@ -11,6 +11,7 @@
 
 mod domain;
 pub mod inputs;
+pub mod maps;
 pub mod validation;
 
 use std::ops::Range;

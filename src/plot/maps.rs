@@ -1,0 +1,495 @@
+//! Maps of a run: every cell's track over a period with a dot at its end (the paper's Fig. 4),
+//! optionally with the period's mean velocity on a regular grid as arrows (Fig. 5), and filled
+//! maps of a gridded field with a colour bar.
+
+use anyhow::Result;
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+use super::{FONT, Figure, Geography, MapFrame, draw_err, draw_geography, km};
+use crate::forcing::slp::GridSpec;
+use crate::grid::mask;
+
+/// One cell's track: plane positions, m.
+pub type Track = Vec<(f64, f64)>;
+
+/// A mean-velocity arrow: grid node and velocity, m and m/s.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Arrow {
+    /// Node, m.
+    pub at: (f64, f64),
+    /// Velocity, m/s.
+    pub vel: (f64, f64),
+}
+
+/// Tracks of the cells over a period (Fig. 4), with optional mean-velocity arrows (Fig. 5).
+pub struct TrackMap<'a> {
+    /// The tracks.
+    pub tracks: &'a [Track],
+    /// Mean-velocity arrows, empty for none.
+    pub arrows: &'a [Arrow],
+    /// Grid spacing of the arrows, m (sets their scale).
+    pub arrow_spacing: f64,
+    /// Geography.
+    pub geography: Option<&'a Geography>,
+    /// Title.
+    pub title: String,
+}
+
+fn title_area<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    title: &str,
+) -> Result<DrawingArea<DB, Shift>> {
+    root.fill(&WHITE).map_err(draw_err)?;
+    let (head, body) = root.split_vertically(40);
+    head.draw_text(title, &(FONT, 22).into_font().color(&BLACK), (15, 10))
+        .map_err(draw_err)?;
+    Ok(body)
+}
+
+fn frame_of(geography: Option<&Geography>, pts: impl Iterator<Item = (f64, f64)>) -> MapFrame {
+    let extent = match geography {
+        Some(g) if g.domain.len() >= 3 => g.domain_extent(),
+        _ => super::inputs::extent(pts),
+    };
+    MapFrame::new(extent, 0.03, 14.0)
+}
+
+impl Figure for TrackMap<'_> {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()> {
+        let body = title_area(root, &self.title)?;
+        let frame = frame_of(
+            self.geography,
+            self.tracks.iter().flat_map(|t| t.iter().copied()),
+        );
+        let mut chart = frame.build(&body)?;
+        if let Some(g) = self.geography {
+            draw_geography(&mut chart, g, 1.0, false)?;
+        }
+        let track_colour = RGBColor(30, 90, 180);
+        for t in self.tracks {
+            if t.len() >= 2 {
+                chart
+                    .draw_series(LineSeries::new(
+                        t.iter().map(|p| km(*p)),
+                        track_colour.stroke_width(1),
+                    ))
+                    .map_err(draw_err)?;
+            }
+        }
+        chart
+            .draw_series(
+                self.tracks
+                    .iter()
+                    .filter_map(|t| t.last())
+                    .map(|p| Circle::new(km(*p), 2, BLACK.filled())),
+            )
+            .map_err(draw_err)?;
+        if !self.arrows.is_empty() {
+            // the fastest arrow spans 1.5 grid spacings
+            let vmax = self
+                .arrows
+                .iter()
+                .map(|a| a.vel.0.hypot(a.vel.1))
+                .fold(1e-6, f64::max);
+            let scale = 1.5 * self.arrow_spacing / vmax; // m per (m/s)
+            let red = RGBColor(200, 30, 30);
+            for a in self.arrows {
+                let (x0, y0) = a.at;
+                let (x1, y1) = (x0 + scale * a.vel.0, y0 + scale * a.vel.1);
+                let (dx, dy) = (x1 - x0, y1 - y0);
+                let len = dx.hypot(dy);
+                if len < 1.0 {
+                    continue;
+                }
+                let (ux, uy) = (dx / len, dy / len);
+                let head = 0.3 * len;
+                let left = (x1 - head * (ux - 0.5 * uy), y1 - head * (uy + 0.5 * ux));
+                let right = (x1 - head * (ux + 0.5 * uy), y1 - head * (uy - 0.5 * ux));
+                chart
+                    .draw_series(std::iter::once(PathElement::new(
+                        vec![
+                            km((x0, y0)),
+                            km((x1, y1)),
+                            km(left),
+                            km((x1, y1)),
+                            km(right),
+                        ],
+                        red.stroke_width(2),
+                    )))
+                    .map_err(draw_err)?;
+            }
+            let label = format!(
+                "mean velocity: an arrow of {:.0} km is {:.3} m/s",
+                1.5 * self.arrow_spacing / 1e3,
+                vmax
+            );
+            body.draw_text(
+                &label,
+                &(FONT, 15).into_font().color(&red),
+                (90, body.dim_in_pixel().1 as i32 - 22),
+            )
+            .map_err(draw_err)?;
+        }
+        Ok(())
+    }
+}
+
+/// A filled map of one gridded field at one time, with a colour bar.
+pub struct FieldMap<'a> {
+    /// The grid.
+    pub grid: GridSpec,
+    /// Values [y][x] (NaN where masked).
+    pub values: &'a [f64],
+    /// Mask [y][x] ([`crate::grid::mask`]).
+    pub mask: &'a [u8],
+    /// Colour-bar label, with units.
+    pub label: String,
+    /// Geography.
+    pub geography: Option<&'a Geography>,
+    /// Title.
+    pub title: String,
+}
+
+/// A perceptually ordered colour map (viridis, 9 stops), t in [0, 1].
+pub fn viridis(t: f64) -> RGBColor {
+    const STOPS: [(u8, u8, u8); 9] = [
+        (68, 1, 84),
+        (71, 44, 122),
+        (59, 81, 139),
+        (44, 113, 142),
+        (33, 144, 141),
+        (39, 173, 129),
+        (92, 200, 99),
+        (170, 220, 50),
+        (253, 231, 37),
+    ];
+    let t = if t.is_finite() {
+        t.clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    let f = t * (STOPS.len() - 1) as f64;
+    let i = (f.floor() as usize).min(STOPS.len() - 2);
+    let s = f - i as f64;
+    let (a, b) = (STOPS[i], STOPS[i + 1]);
+    let mix = |p: u8, q: u8| (p as f64 + s * (q as f64 - p as f64)).round() as u8;
+    RGBColor(mix(a.0, b.0), mix(a.1, b.1), mix(a.2, b.2))
+}
+
+impl Figure for FieldMap<'_> {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()> {
+        let body = title_area(root, &self.title)?;
+        let (map_area, bar_area) = body.split_horizontally(body.dim_in_pixel().0 - 150);
+        let g = self.grid;
+        let x1 = g.x0 + (g.nx - 1) as f64 * g.dx;
+        let y1 = g.y0 + (g.ny - 1) as f64 * g.dx;
+        let frame = match self.geography {
+            Some(geo) if geo.domain.len() >= 3 => MapFrame::new(geo.domain_extent(), 0.03, 14.0),
+            _ => MapFrame::new((g.x0, x1, g.y0, y1), 0.03, 14.0),
+        };
+        let mut chart = frame.build(&map_area)?;
+        let finite: Vec<f64> = self
+            .values
+            .iter()
+            .copied()
+            .filter(|v| v.is_finite())
+            .collect();
+        let lo = finite.iter().copied().fold(f64::MAX, f64::min);
+        let hi = finite.iter().copied().fold(f64::MIN, f64::max);
+        let (lo, hi) = if finite.is_empty() {
+            (0.0, 1.0)
+        } else if hi - lo < 1e-12 {
+            (lo - 0.5, hi + 0.5)
+        } else {
+            (lo, hi)
+        };
+        let half = g.dx / 2.0;
+        chart
+            .draw_series((0..g.nx * g.ny).filter_map(|n| {
+                let (x, y) = (
+                    g.x0 + (n % g.nx) as f64 * g.dx,
+                    g.y0 + (n / g.nx) as f64 * g.dx,
+                );
+                let colour = match self.mask[n] {
+                    mask::ICE if self.values[n].is_finite() => {
+                        viridis((self.values[n] - lo) / (hi - lo))
+                    }
+                    mask::LAND => RGBColor(200, 190, 170),
+                    mask::NO_CELLS => RGBColor(205, 225, 245),
+                    _ => return None,
+                };
+                Some(Rectangle::new(
+                    [km((x - half, y - half)), km((x + half, y + half))],
+                    colour.filled(),
+                ))
+            }))
+            .map_err(draw_err)?;
+        if let Some(geo) = self.geography {
+            draw_geography(&mut chart, geo, 1.0, false)?;
+        }
+        // colour bar
+        let mut bar = ChartBuilder::on(&bar_area)
+            .margin_top(20)
+            .margin_bottom(60)
+            .margin_right(10)
+            .y_label_area_size(95)
+            .build_cartesian_2d(0.0..1.0, lo..hi)
+            .map_err(draw_err)?;
+        bar.configure_mesh()
+            .disable_x_mesh()
+            .disable_x_axis()
+            .y_desc(self.label.as_str())
+            .y_label_formatter(&|v| format!("{v:.3}"))
+            .label_style((FONT, 13))
+            .axis_desc_style((FONT, 14))
+            .draw()
+            .map_err(draw_err)?;
+        let steps = 100;
+        bar.draw_series((0..steps).map(|k| {
+            let a = lo + (hi - lo) * k as f64 / steps as f64;
+            let b = lo + (hi - lo) * (k + 1) as f64 / steps as f64;
+            Rectangle::new(
+                [(0.0, a), (1.0, b)],
+                viridis((k as f64 + 0.5) / steps as f64).filled(),
+            )
+        }))
+        .map_err(draw_err)?;
+        Ok(())
+    }
+}
+
+/// The geography of a run directory (`domain.geojson`), if it has one.
+pub fn run_geography(dir: &std::path::Path) -> Result<Option<Geography>> {
+    let p = dir.join("domain.geojson");
+    if p.exists() {
+        Ok(Some(super::inputs::read_domain_geojson(&p)?))
+    } else {
+        Ok(None)
+    }
+}
+
+fn load_run(
+    dir: &std::path::Path,
+) -> Result<(
+    crate::config::Config,
+    crate::io::trajectories::Trajectories,
+    Option<Geography>,
+)> {
+    use anyhow::Context;
+    let cfg = crate::config::Config::load(&dir.join("config.toml"), &[])
+        .with_context(|| format!("{} is not a run directory", dir.display()))?;
+    let traj = crate::io::trajectories::Trajectories::read(&dir.join("trajectories.nc"))?;
+    Ok((cfg, traj, run_geography(dir)?))
+}
+
+/// Seconds since the run start of `when`, or the start.
+fn secs_of(traj: &crate::io::trajectories::Trajectories, when: Option<&str>) -> Result<f64> {
+    match when {
+        None => Ok(traj.times_s.first().copied().unwrap_or(0.0)),
+        Some(s) => {
+            let t = crate::config::parse_time(s)?;
+            Ok((t - traj.start).num_milliseconds() as f64 / 1000.0)
+        }
+    }
+}
+
+/// `sphice plot trajectories`: every cell's track from `from` (default the start) over `days`,
+/// with the period's mean velocity on a 150-km grid as arrows when `grid_mean` (Fig. 5).
+pub fn plot_trajectories(
+    dir: &std::path::Path,
+    from: Option<&str>,
+    days: f64,
+    grid_mean: bool,
+    out: &std::path::Path,
+    svg: bool,
+) -> Result<()> {
+    use anyhow::{bail, ensure};
+    ensure!(days > 0.0, "--days must be positive");
+    let (cfg, traj, geo) = load_run(dir)?;
+    let t0 = secs_of(&traj, from)?;
+    let t1 = t0 + days * crate::config::DAY_S;
+    let ks: Vec<usize> = (0..traj.times_s.len())
+        .filter(|&k| traj.times_s[k] >= t0 - 1.0 && traj.times_s[k] <= t1 + 1.0)
+        .collect();
+    if ks.len() < 2 {
+        bail!(
+            "the run has {} output time(s) between {} and {} days after its start ({} outputs over {:.1} days)",
+            ks.len(),
+            t0 / crate::config::DAY_S,
+            t1 / crate::config::DAY_S,
+            traj.times_s.len(),
+            traj.times_s.last().copied().unwrap_or(0.0) / crate::config::DAY_S
+        );
+    }
+    let (ka, kb) = (ks[0], *ks.last().expect("two or more"));
+    let mut tracks = vec![];
+    let (mut mid, mut vel) = (vec![], vec![]);
+    let mut area = vec![];
+    for r in 0..traj.ids.len() {
+        let t: Track = ks
+            .iter()
+            .map(|&k| traj.at(r, k))
+            .filter(|&i| traj.x[i].is_finite())
+            .map(|i| (traj.x[i], traj.y[i]))
+            .collect();
+        let (a, b) = (traj.at(r, ka), traj.at(r, kb));
+        if traj.x[a].is_finite() && traj.x[b].is_finite() {
+            let dt = traj.times_s[kb] - traj.times_s[ka];
+            mid.push([(traj.x[a] + traj.x[b]) / 2.0, (traj.y[a] + traj.y[b]) / 2.0]);
+            vel.push([(traj.x[b] - traj.x[a]) / dt, (traj.y[b] - traj.y[a]) / dt]);
+            area.push(traj.area[a]);
+        }
+        if !t.is_empty() {
+            tracks.push(t);
+        }
+    }
+    let spacing = 150e3;
+    let mut arrows = vec![];
+    if grid_mean {
+        let basin = crate::scenario::basin(&cfg)?;
+        let poly = &basin.polygon;
+        let bbox = super::inputs::extent(poly.iter().map(|p| (p[0], p[1])));
+        let bbox = if poly.len() >= 3 {
+            bbox
+        } else {
+            super::inputs::extent(mid.iter().map(|p| (p[0], p[1])))
+        };
+        let grid = crate::grid::aligned_grid(bbox, spacing);
+        let needed: Vec<bool> = (0..grid.nx * grid.ny)
+            .map(|n| {
+                let (x, y) = (
+                    grid.x0 + (n % grid.nx) as f64 * grid.dx,
+                    grid.y0 + (n / grid.nx) as f64 * grid.dx,
+                );
+                basin.contains(x, y) && !basin.is_land(x, y)
+            })
+            .collect();
+        let u: Vec<f64> = vel.iter().map(|v| v[0]).collect();
+        let v: Vec<f64> = vel.iter().map(|v| v[1]).collect();
+        let fields = [u.as_slice(), v.as_slice()];
+        let snap = crate::grid::Snapshot {
+            xy: &mid,
+            area: &area,
+            fields: &fields,
+        };
+        let length = cfg.sph.length_scale_m.unwrap_or(1.5 * cfg.grid.dx_m);
+        for (n, node) in crate::grid::interpolate_nodes(&grid, &needed, &snap, length, 20)
+            .iter()
+            .enumerate()
+        {
+            if let Some(val) = node {
+                arrows.push(Arrow {
+                    at: (
+                        grid.x0 + (n % grid.nx) as f64 * grid.dx,
+                        grid.y0 + (n / grid.nx) as f64 * grid.dx,
+                    ),
+                    vel: (val[0], val[1]),
+                });
+            }
+        }
+    }
+    let when = |s: f64| {
+        crate::config::format_time(
+            traj.start + chrono::Duration::milliseconds((s * 1000.0).round() as i64),
+        )[..10]
+            .to_string()
+    };
+    let title = format!(
+        "{}: {} cell tracks, {} to {} ({} days){}",
+        cfg.scenario.name,
+        tracks.len(),
+        when(traj.times_s[ka]),
+        when(traj.times_s[kb]),
+        ((traj.times_s[kb] - traj.times_s[ka]) / crate::config::DAY_S).round(),
+        if grid_mean {
+            ", mean velocity on a 150-km grid"
+        } else {
+            ""
+        }
+    );
+    super::render_to_file(
+        out,
+        (1000, 1040),
+        svg,
+        &TrackMap {
+            tracks: &tracks,
+            arrows: &arrows,
+            arrow_spacing: spacing,
+            geography: geo.as_ref(),
+            title,
+        },
+    )
+}
+
+/// `sphice plot field`: a filled map of `var` (u, v, speed, h, a) at the output time nearest
+/// `time` (default the start), gridded at `spacing`.
+pub fn plot_field(
+    dir: &std::path::Path,
+    var: &str,
+    time: Option<&str>,
+    spacing: f64,
+    out: &std::path::Path,
+    svg: bool,
+) -> Result<()> {
+    use anyhow::bail;
+    let (cfg, traj, geo) = load_run(dir)?;
+    let t = secs_of(&traj, time)?;
+    let k = (0..traj.times_s.len())
+        .min_by(|&a, &b| {
+            (traj.times_s[a] - t)
+                .abs()
+                .total_cmp(&(traj.times_s[b] - t).abs())
+        })
+        .ok_or_else(|| anyhow::anyhow!("the run has no output times"))?;
+    let basin = crate::scenario::basin(&cfg)?;
+    let g = crate::grid::grid_run(&cfg, &basin, &traj, spacing, None, &[k])?;
+    let (values, label): (Vec<f64>, &str) = match var {
+        "u" => (g.values[0].clone(), "u (m/s, plane x)"),
+        "v" => (g.values[1].clone(), "v (m/s, plane y)"),
+        "speed" => (
+            g.values[0]
+                .iter()
+                .zip(&g.values[1])
+                .map(|(a, b)| a.hypot(*b))
+                .collect(),
+            "ice speed (m/s)",
+        ),
+        "h" => (g.values[2].clone(), "mean thickness h (m)"),
+        "a" => (g.values[3].clone(), "compactness A"),
+        other => bail!("unknown field `{other}`: expected u, v, speed, h or a"),
+    };
+    let date = crate::config::format_time(
+        traj.start + chrono::Duration::milliseconds((traj.times_s[k] * 1000.0).round() as i64),
+    );
+    super::render_to_file(
+        out,
+        (1100, 1000),
+        svg,
+        &FieldMap {
+            grid: g.grid,
+            values: &values,
+            mask: &g.mask,
+            label: label.to_string(),
+            geography: geo.as_ref(),
+            title: format!(
+                "{}: {label} at {date}, {} km grid",
+                cfg.scenario.name,
+                spacing / 1e3
+            ),
+        },
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn viridis_runs_from_purple_to_yellow() {
+        assert_eq!(viridis(0.0), RGBColor(68, 1, 84));
+        assert_eq!(viridis(1.0), RGBColor(253, 231, 37));
+        assert_eq!(viridis(f64::NAN), RGBColor(68, 1, 84));
+        assert_eq!(viridis(2.0), RGBColor(253, 231, 37));
+    }
+}
