@@ -46,6 +46,27 @@ pub struct Config {
     pub ocean: VectorFieldConfig,
     /// What to write.
     pub output: OutputConfig,
+    /// Source-region tags of the cells.
+    pub tracing: TracingConfig,
+}
+
+/// A named region whose ice is traced: [lon, lat] vertices, edges straight in the plane.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct TracingRegion {
+    /// Name, e.g. "Laptev shelf".
+    pub name: String,
+    /// [lon, lat] vertices (at least 3).
+    pub lonlat: Vec<[f64; 2]>,
+}
+
+/// Source-region tracing: each cell carries the area fractions of its ice by region of origin
+/// (the regions in order, then "elsewhere").
+#[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct TracingConfig {
+    /// The regions (none by default).
+    pub regions: Vec<TracingRegion>,
 }
 
 /// Scenario name and description.
@@ -725,11 +746,20 @@ pub struct ThermoConfig {
 pub struct OutputConfig {
     /// Write `trajectories.nc`.
     pub trajectories: bool,
+    /// Also write `grid.nc` (SPH to a regular EPSG:3413 grid) at this spacing, m (none: off).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub grid_spacing_m: Option<f64>,
+    /// Interval of the gridded output, s (a multiple of `time.full_step_s`).
+    pub grid_interval_s: f64,
 }
 
 impl Default for OutputConfig {
     fn default() -> Self {
-        Self { trajectories: true }
+        Self {
+            trajectories: true,
+            grid_spacing_m: None,
+            grid_interval_s: 86400.0,
+        }
     }
 }
 
@@ -1004,6 +1034,53 @@ impl Config {
                         "config key `ice.a_file` needs `geo.projection = \"polar-stereographic\"`"
                     );
                 }
+            }
+        }
+        let mut names: Vec<&str> = vec![];
+        for (k, r) in self.tracing.regions.iter().enumerate() {
+            let key = format!("tracing.regions[{k}]");
+            if r.name.trim().is_empty() || r.name == "elsewhere" {
+                bail!("config key `{key}.name` must be a name other than \"elsewhere\"");
+            }
+            if names.contains(&r.name.as_str()) {
+                bail!(
+                    "config key `{key}.name`: the region `{}` is named twice",
+                    r.name
+                );
+            }
+            names.push(&r.name);
+            if r.lonlat.len() < 3 {
+                bail!("config key `{key}.lonlat` needs at least 3 [lon, lat] vertices");
+            }
+            if let Some(p) = r
+                .lonlat
+                .iter()
+                .find(|p| !(p[1].abs() <= 90.0 && p[0].is_finite()))
+            {
+                bail!("config key `{key}.lonlat` has the vertex {p:?}: latitudes lie in [-90, 90]");
+            }
+            if self.geo.projection != ProjectionKind::PolarStereographic {
+                bail!(
+                    "config section `tracing`: regions need `geo.projection = \"polar-stereographic\"`"
+                );
+            }
+        }
+        if let Some(s) = self.output.grid_spacing_m {
+            positive("output.grid_spacing_m", s)?;
+            if !self.output.trajectories
+                || self.geo.projection != ProjectionKind::PolarStereographic
+            {
+                bail!(
+                    "config key `output.grid_spacing_m` needs `output.trajectories = true` and `geo.projection = \"polar-stereographic\"`"
+                );
+            }
+            let steps = self.output.grid_interval_s / self.time.full_step_s;
+            if !(steps >= 1.0 && (steps - steps.round()).abs() < 1e-9) {
+                bail!(
+                    "config key `output.grid_interval_s` ({}) must be a whole number of full steps ({} s)",
+                    self.output.grid_interval_s,
+                    self.time.full_step_s
+                );
             }
         }
         for (name, f) in [("wind", &self.wind), ("ocean", &self.ocean)] {

@@ -12,7 +12,19 @@ fn grid_nc_carries_epsg3413_and_the_cells_fields() {
     let _ = std::fs::remove_dir_all(&dir);
     let mut cfg = scenario::load("arctic-2024", &[]).unwrap();
     cfg.set_days(1.0).unwrap();
+    // gridded output requested by the scenario: daily, so two times in one day
+    cfg.output.grid_spacing_m = Some(100e3);
+    cfg.validate().unwrap();
     run_to_dir(cfg, &dir, "test", &mut []).unwrap();
+    let during = NcFile::open(dir.join("grid.nc")).unwrap();
+    assert_eq!(
+        during
+            .read_variable_as_f64("time")
+            .unwrap()
+            .as_slice()
+            .unwrap(),
+        [0.0, 86400.0]
+    );
     let g = sphice::grid::grid_dir(&dir, 50e3, None, 1, None).unwrap();
     assert_eq!(g.times_s, [0.0, 43200.0, 86400.0]);
     let f = NcFile::open(dir.join("grid.nc")).unwrap();

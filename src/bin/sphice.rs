@@ -117,6 +117,20 @@ enum Plot {
         #[arg(long)]
         svg: bool,
     },
+    /// Where the ice of each source region (scenario [[tracing.regions]]) is at one time.
+    Origins {
+        /// A run directory.
+        dir: PathBuf,
+        /// Time (ISO date or datetime; the nearest output is drawn; default the start).
+        #[arg(long)]
+        time: Option<String>,
+        /// Output image (default DIR/origins_TIME.png).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Write SVG instead of PNG.
+        #[arg(long)]
+        svg: bool,
+    },
     /// A filled map of a gridded field (u, v, speed, h, a) at one output time.
     Field {
         /// A run directory.
@@ -465,6 +479,21 @@ fn main() {
                 ))
             });
             sphice::plot::maps::plot_trajectories(&dir, from.as_deref(), days, grid_mean, &out, svg)
+                .map(|()| eprintln!("[sphice] wrote {}", out.display()))
+        }
+        Some(Command::Plot {
+            what:
+                Plot::Origins {
+                    dir,
+                    time,
+                    out,
+                    svg,
+                },
+        }) => {
+            let ext = if svg { "svg" } else { "png" };
+            let tag = time.as_deref().unwrap_or("start").replace(':', "");
+            let out = out.unwrap_or_else(|| dir.join(format!("origins_{tag}.{ext}")));
+            sphice::plot::maps::plot_origins(&dir, time.as_deref(), &out, svg)
                 .map(|()| eprintln!("[sphice] wrote {}", out.display()))
         }
         Some(Command::Plot {

@@ -21,8 +21,54 @@ pub struct Cells {
     pub h: Vec<f64>,
     /// Cell area a, m².
     pub area: Vec<f64>,
+    /// Where each cell's ice came from (source-region tracing).
+    pub origin: Vec<Origin>,
     /// The id the next new cell gets.
     pub next_id: u64,
+}
+
+/// The origin of a cell's ice: when and where the cell was made, and the area fractions of its
+/// ice by source region (the configured regions in order, then "elsewhere"; empty when no
+/// regions are configured).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Origin {
+    /// Creation time, s since the run start.
+    pub time_s: f64,
+    /// Creation position, m.
+    pub xy: [f64; 2],
+    /// Area fractions by region, summing to 1.
+    pub mix: Vec<f64>,
+}
+
+/// The origin mix of two cells merged: their region fractions weighted by ice area a·A.
+pub fn merge_mix(a: (&[f64], f64), b: (&[f64], f64)) -> Vec<f64> {
+    let (wa, wb) = (a.1.max(0.0), b.1.max(0.0));
+    let total = wa + wb;
+    a.0.iter()
+        .zip(b.0)
+        .map(|(x, y)| {
+            if total > 0.0 {
+                (wa * x + wb * y) / total
+            } else {
+                0.5 * (x + y)
+            }
+        })
+        .collect()
+}
+
+/// The one-hot mix of a cell made at plane point (x, y) among `regions` (plane polygons);
+/// the first region containing it wins, else "elsewhere". Empty without regions.
+pub fn tag(regions: &[Vec<[f64; 2]>], x: f64, y: f64) -> Vec<f64> {
+    if regions.is_empty() {
+        return vec![];
+    }
+    let mut mix = vec![0.0; regions.len() + 1];
+    let k = regions
+        .iter()
+        .position(|r| crate::geo::in_ring(r, x, y))
+        .unwrap_or(regions.len());
+    mix[k] = 1.0;
+    mix
 }
 
 /// Initial values of one cell.
@@ -67,6 +113,11 @@ impl Cells {
         self.conc.push(c.conc);
         self.h.push(c.h);
         self.area.push(c.area);
+        self.origin.push(Origin {
+            time_s: 0.0,
+            xy: [c.x, c.y],
+            mix: vec![],
+        });
         id
     }
 
@@ -88,6 +139,9 @@ impl Cells {
         }
         let mut k = keep.iter();
         self.id.retain(|_| *k.next().expect("one flag per cell"));
+        let mut k = keep.iter();
+        self.origin
+            .retain(|_| *k.next().expect("one flag per cell"));
         for v in [
             &mut self.x,
             &mut self.y,
@@ -146,5 +200,28 @@ mod tests {
         d.x = vec![0.0; 3];
         d.unpack(&y);
         assert_eq!(c, d);
+    }
+
+    #[test]
+    fn a_merge_of_two_tags_is_the_ice_area_weighted_mix() {
+        // 3 parts of Laptev ice (area·A = 3e10) with 1 part of Beaufort ice (1e10)
+        let laptev = [1.0, 0.0, 0.0];
+        let beaufort = [0.0, 1.0, 0.0];
+        let m = merge_mix((&laptev, 3e10), (&beaufort, 1e10));
+        assert_eq!(m, vec![0.75, 0.25, 0.0]);
+        // merging again keeps the budget: 0.75·4 + 0·4 Laptev parts over 8
+        let n = merge_mix((&m, 4e10), (&[0.0, 0.0, 1.0], 4e10));
+        assert_eq!(n, vec![0.375, 0.125, 0.5]);
+        assert!((n.iter().sum::<f64>() - 1.0).abs() < 1e-15);
+    }
+
+    #[test]
+    fn tags_go_to_the_first_region_containing_the_cell() {
+        let sq = |x0: f64| vec![[x0, 0.0], [x0 + 1.0, 0.0], [x0 + 1.0, 1.0], [x0, 1.0]];
+        let regions = [sq(0.0), sq(0.5), sq(5.0)];
+        assert_eq!(tag(&regions, 0.7, 0.5), vec![1.0, 0.0, 0.0, 0.0]);
+        assert_eq!(tag(&regions, 1.2, 0.5), vec![0.0, 1.0, 0.0, 0.0]);
+        assert_eq!(tag(&regions, 9.0, 0.5), vec![0.0, 0.0, 0.0, 1.0]);
+        assert!(tag(&[], 0.0, 0.0).is_empty());
     }
 }

@@ -41,6 +41,8 @@ pub struct Snapshot {
     pub a: Vec<f64>,
     /// Cell area, m^2.
     pub area: Vec<f64>,
+    /// Origin of each cell (source-region tracing); empty when not traced.
+    pub origin: Vec<crate::cells::Origin>,
 }
 
 /// Global metadata of a trajectory file.
@@ -59,6 +61,8 @@ pub struct TrajectoryMeta {
     /// Extra global string attributes (e.g. `institution`, `references`).
     /// Names must not repeat the ones written by the writer itself.
     pub extra: Vec<(String, String)>,
+    /// Names of the tracing regions (then "elsewhere"); empty: no origin variables.
+    pub regions: Vec<String>,
 }
 
 /// Collects snapshots during a run and writes them as one NetCDF file.
@@ -329,6 +333,7 @@ impl TrajectoryWriter {
             })
             .collect();
 
+        let origins = self.origin_columns(&ids, &row, n_time)?;
         write_atomic_with(path, |tmp| {
             let mut writer = FileWriter::open(tmp).map_err(nc_err)?;
             match writer.set_def(&ds, Version::Classic, 0) {
@@ -350,6 +355,19 @@ impl TrajectoryWriter {
                 let v: Vec<f64> = ids.iter().map(|&id| id as f64).collect();
                 writer.write_var_f64("trajectory", &v).map_err(nc_err)?;
             }
+            if let Some(o) = &origins {
+                writer
+                    .write_var_u8("region_name", &o.names)
+                    .map_err(nc_err)?;
+                writer
+                    .write_var_f32("origin_fraction", &o.fraction)
+                    .map_err(nc_err)?;
+                writer
+                    .write_var_f64("origin_time", &o.time)
+                    .map_err(nc_err)?;
+                writer.write_var_f64("origin_x", &o.x).map_err(nc_err)?;
+                writer.write_var_f64("origin_y", &o.y).map_err(nc_err)?;
+            }
             for (spec, data) in DATA_VARS.iter().zip(&columns) {
                 writer
                     .write_var_f64(spec.name, data)
@@ -359,6 +377,66 @@ impl TrajectoryWriter {
             writer.close().map_err(nc_err)?;
             Ok(())
         })
+    }
+
+    /// The origin variables' data, when regions are traced.
+    fn origin_columns(
+        &self,
+        ids: &[u64],
+        row: &HashMap<u64, usize>,
+        n_time: usize,
+    ) -> Result<Option<OriginColumns>> {
+        let regions = &self.meta.regions;
+        if regions.is_empty() {
+            return Ok(None);
+        }
+        let n_region = regions.len() + 1;
+        let strlen = regions
+            .iter()
+            .map(String::len)
+            .max()
+            .unwrap_or(1)
+            .max("elsewhere".len());
+        let mut names = vec![0u8; n_region * strlen];
+        for (k, n) in regions
+            .iter()
+            .map(String::as_str)
+            .chain(["elsewhere"])
+            .enumerate()
+        {
+            names[k * strlen..k * strlen + n.len()].copy_from_slice(n.as_bytes());
+        }
+        let n_traj = ids.len();
+        let mut o = OriginColumns {
+            names,
+            fraction: vec![netcdf3::NC_FILL_F32; n_traj * n_time * n_region],
+            time: vec![NC_FILL_F64; n_traj],
+            x: vec![NC_FILL_F64; n_traj],
+            y: vec![NC_FILL_F64; n_traj],
+        };
+        for (t, snap) in self.snapshots.iter().enumerate() {
+            ensure!(
+                snap.origin.len() == snap.ids.len(),
+                "snapshot {t} has {} origins for {} cells",
+                snap.origin.len(),
+                snap.ids.len()
+            );
+            for (id, org) in snap.ids.iter().zip(&snap.origin) {
+                let r = row[id];
+                ensure!(
+                    org.mix.len() == n_region,
+                    "cell {id} has {} origin fractions, expected {n_region}",
+                    org.mix.len()
+                );
+                for (k, f) in org.mix.iter().enumerate() {
+                    o.fraction[(r * n_time + t) * n_region + k] = *f as f32;
+                }
+                o.time[r] = org.time_s;
+                o.x[r] = org.xy[0];
+                o.y[r] = org.xy[1];
+            }
+        }
+        Ok(Some(o))
     }
 
     /// Builds the NetCDF header: dimensions, variables and attributes.
@@ -416,6 +494,49 @@ impl TrajectoryWriter {
         ds.add_var_attr_string("trajectory", "units", "1")
             .map_err(ds_err)?;
 
+        if !meta.regions.is_empty() {
+            let n_region = meta.regions.len() + 1;
+            let strlen = meta
+                .regions
+                .iter()
+                .map(String::len)
+                .max()
+                .unwrap_or(1)
+                .max("elsewhere".len());
+            ds.add_fixed_dim("region", n_region).map_err(ds_err)?;
+            ds.add_fixed_dim("name_strlen", strlen).map_err(ds_err)?;
+            ds.add_var_u8("region_name", &["region", "name_strlen"])
+                .map_err(ds_err)?;
+            ds.add_var_attr_string("region_name", "long_name", "source region")
+                .map_err(ds_err)?;
+            ds.add_var_f32("origin_fraction", &["trajectory", "time", "region"])
+                .map_err(ds_err)?;
+            ds.add_var_attr_f32("origin_fraction", "_FillValue", vec![netcdf3::NC_FILL_F32])
+                .map_err(ds_err)?;
+            ds.add_var_attr_string(
+                "origin_fraction",
+                "long_name",
+                "fraction of the cell's ice area from each source region",
+            )
+            .map_err(ds_err)?;
+            ds.add_var_attr_string("origin_fraction", "units", "1")
+                .map_err(ds_err)?;
+            for (name, units, long) in [
+                (
+                    "origin_time",
+                    "s",
+                    "time the cell was made, s since the run start",
+                ),
+                ("origin_x", "m", "x where the cell was made"),
+                ("origin_y", "m", "y where the cell was made"),
+            ] {
+                ds.add_var_f64(name, &["trajectory"]).map_err(ds_err)?;
+                ds.add_var_attr_string(name, "units", units)
+                    .map_err(ds_err)?;
+                ds.add_var_attr_string(name, "long_name", long)
+                    .map_err(ds_err)?;
+            }
+        }
         for spec in DATA_VARS {
             ds.add_var_f64(spec.name, &["trajectory", "time"])
                 .map_err(ds_err)?;
@@ -436,6 +557,15 @@ impl TrajectoryWriter {
         }
         Ok(ds)
     }
+}
+
+/// Data of the origin variables.
+struct OriginColumns {
+    names: Vec<u8>,
+    fraction: Vec<f32>,
+    time: Vec<f64>,
+    x: Vec<f64>,
+    y: Vec<f64>,
 }
 
 /// A trajectory file read back: every variable as [trajectory][time], NaN where a cell does
@@ -462,6 +592,10 @@ pub struct Trajectories {
     pub a: Vec<f64>,
     /// Cell area, m².
     pub area: Vec<f64>,
+    /// Tracing regions (then "elsewhere"); empty when not traced.
+    pub regions: Vec<String>,
+    /// Origin fractions [trajectory][time][region], NaN where a cell does not exist.
+    pub origin_fraction: Vec<f64>,
 }
 
 impl Trajectories {
@@ -497,7 +631,28 @@ impl Trajectories {
             h: var("h")?,
             a: var("a")?,
             area: var("area")?,
+            regions: vec![],
+            origin_fraction: vec![],
         };
+        let mut t = t;
+        if f.variable("origin_fraction").is_ok() {
+            let names = f
+                .read_variable_as_strings("region_name")
+                .map_err(|e| anyhow!("{here}: variable `region_name`: {e}"))?;
+            t.regions = names
+                .iter()
+                .map(|n| n.trim_end_matches('\0').to_string())
+                .collect();
+            t.origin_fraction = var("origin_fraction")?;
+            let n = t.ids.len() * t.times_s.len();
+            ensure!(
+                t.origin_fraction.len() == n * t.regions.len(),
+                "{here}: `origin_fraction` has {} values, expected {} × {}",
+                t.origin_fraction.len(),
+                n,
+                t.regions.len()
+            );
+        }
         let n = t.ids.len() * t.times_s.len();
         for (name, v) in [
             ("x", &t.x),
@@ -515,6 +670,13 @@ impl Trajectories {
             );
         }
         Ok(t)
+    }
+
+    /// Origin fractions of (trajectory r, time k), one per region.
+    pub fn mix(&self, r: usize, k: usize) -> &[f64] {
+        let n = self.regions.len();
+        let i = self.at(r, k) * n;
+        &self.origin_fraction[i..i + n]
     }
 
     /// Flat index of (trajectory r, time k).
@@ -549,6 +711,7 @@ mod tests {
             h: val(6.0),
             a: val(7.0),
             area: val(8.0),
+            origin: vec![],
         }
     }
 

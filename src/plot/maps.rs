@@ -481,6 +481,133 @@ pub fn plot_field(
     )
 }
 
+/// Where the ice of each source region is at one time: every cell coloured by the region that
+/// contributes most of its ice.
+pub struct OriginMap<'a> {
+    /// Cell positions, m.
+    pub xy: &'a [(f64, f64)],
+    /// Dominant region of each cell, and its fraction.
+    pub dominant: &'a [(usize, f64)],
+    /// Region names ("elsewhere" last).
+    pub regions: &'a [String],
+    /// Geography.
+    pub geography: Option<&'a Geography>,
+    /// Title.
+    pub title: String,
+}
+
+/// Colours of the source regions ("elsewhere" is grey).
+pub const REGION_COLOURS: [RGBColor; 8] = [
+    RGBColor(228, 26, 28),
+    RGBColor(55, 126, 184),
+    RGBColor(77, 175, 74),
+    RGBColor(152, 78, 163),
+    RGBColor(255, 127, 0),
+    RGBColor(166, 86, 40),
+    RGBColor(247, 129, 191),
+    RGBColor(0, 170, 170),
+];
+
+fn region_colour(k: usize, n: usize) -> RGBColor {
+    if k + 1 == n {
+        RGBColor(150, 150, 150)
+    } else {
+        REGION_COLOURS[k % REGION_COLOURS.len()]
+    }
+}
+
+impl Figure for OriginMap<'_> {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()> {
+        let body = title_area(root, &self.title)?;
+        let frame = frame_of(self.geography, self.xy.iter().copied());
+        let mut chart = frame.build(&body)?;
+        if let Some(g) = self.geography {
+            draw_geography(&mut chart, g, 1.0, false)?;
+        }
+        let n = self.regions.len();
+        for (k, name) in self.regions.iter().enumerate() {
+            let c = region_colour(k, n);
+            let count = self.dominant.iter().filter(|d| d.0 == k).count();
+            chart
+                .draw_series(
+                    self.xy
+                        .iter()
+                        .zip(self.dominant)
+                        .filter(|(_, d)| d.0 == k)
+                        .map(move |(p, d)| Circle::new(km(*p), 5, c.mix(0.3 + 0.7 * d.1).filled())),
+                )
+                .map_err(draw_err)?
+                .label(format!("{name} ({count})"))
+                .legend(move |(x, y)| Circle::new((x + 8, y), 5, c.filled()));
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font((FONT, 14))
+            .position(SeriesLabelPosition::UpperRight)
+            .draw()
+            .map_err(draw_err)?;
+        Ok(())
+    }
+}
+
+/// `sphice plot origins`: the cells at the output time nearest `time`, coloured by the source
+/// region of most of their ice (fainter where the mix is less pure).
+pub fn plot_origins(
+    dir: &std::path::Path,
+    time: Option<&str>,
+    out: &std::path::Path,
+    svg: bool,
+) -> Result<()> {
+    use anyhow::bail;
+    let (cfg, traj, geo) = load_run(dir)?;
+    if traj.regions.is_empty() {
+        bail!(
+            "{}: the run traced no source regions (set [[tracing.regions]] in the scenario)",
+            dir.display()
+        );
+    }
+    let t = secs_of(&traj, time)?;
+    let k = (0..traj.times_s.len())
+        .min_by(|&a, &b| {
+            (traj.times_s[a] - t)
+                .abs()
+                .total_cmp(&(traj.times_s[b] - t).abs())
+        })
+        .ok_or_else(|| anyhow::anyhow!("the run has no output times"))?;
+    let (mut xy, mut dominant) = (vec![], vec![]);
+    for r in 0..traj.ids.len() {
+        let i = traj.at(r, k);
+        if !traj.x[i].is_finite() {
+            continue;
+        }
+        let mix = traj.mix(r, k);
+        let (best, frac) =
+            mix.iter().enumerate().fold(
+                (0, f64::MIN),
+                |acc, (j, &f)| if f > acc.1 { (j, f) } else { acc },
+            );
+        xy.push((traj.x[i], traj.y[i]));
+        dominant.push((best, frac.clamp(0.0, 1.0)));
+    }
+    let date = crate::config::format_time(
+        traj.start + chrono::Duration::milliseconds((traj.times_s[k] * 1000.0).round() as i64),
+    );
+    super::render_to_file(
+        out,
+        (1000, 1040),
+        svg,
+        &OriginMap {
+            xy: &xy,
+            dominant: &dominant,
+            regions: &traj.regions,
+            geography: geo.as_ref(),
+            title: format!("{}: source region of the ice at {date}", cfg.scenario.name),
+        },
+    )
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

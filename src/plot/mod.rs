@@ -615,6 +615,7 @@ mod tests {
                 h: v(1.0),
                 a: v(0.0),
                 area: v(1.0),
+                origin: vec![],
             }
         };
         let mut w = TrajectoryWriter::new(TrajectoryMeta {

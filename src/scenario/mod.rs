@@ -85,6 +85,7 @@ pub fn build(cfg: &Config) -> Result<Initial> {
     let g = &cfg.grid;
     let d = &cfg.domain;
     let compactness = initial_compactness(cfg)?;
+    let regions = tracing_regions(cfg);
     let mut cells = Cells::default();
     for j in 0..g.ny {
         for i in 0..g.nx {
@@ -137,6 +138,8 @@ pub fn build(cfg: &Config) -> Result<Initial> {
                 h,
                 area: g.dx_m * g.dx_m,
             });
+            let last = cells.len() - 1;
+            cells.origin[last].mix = crate::cells::tag(&regions, x, y);
         }
     }
     if cells.is_empty() {
@@ -151,6 +154,24 @@ pub fn build(cfg: &Config) -> Result<Initial> {
         basin,
     );
     Ok(Initial { cells, dynamics })
+}
+
+/// The tracing regions of a configuration, projected to the plane.
+pub fn tracing_regions(cfg: &Config) -> Vec<Vec<[f64; 2]>> {
+    let proj = Projection::from_config(cfg);
+    cfg.tracing
+        .regions
+        .iter()
+        .map(|r| {
+            r.lonlat
+                .iter()
+                .map(|p| {
+                    let (x, y) = proj.to_xy(p[1], p[0]);
+                    [x, y]
+                })
+                .collect()
+        })
+        .collect()
 }
 
 /// The initial compactness at every lattice node from `ice.a_file`, `None` where it has none.

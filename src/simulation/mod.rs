@@ -375,6 +375,11 @@ impl Simulation {
             h: c.h.clone(),
             a: c.conc.clone(),
             area: c.area.clone(),
+            origin: if self.cfg.tracing.regions.is_empty() {
+                vec![]
+            } else {
+                c.origin.clone()
+            },
         }
     }
 
@@ -478,6 +483,7 @@ pub fn run_to_dir(
                 "Lindsay, R. W. and H. L. Stern, 2004: A new Lagrangian model of Arctic sea ice. J. Phys. Oceanogr., 34, 272-283.".into(),
             ),
         ],
+        regions: sim.cfg.tracing.regions.iter().map(|r| r.name.clone()).collect(),
     };
     let mut traj = TrajectoryOutput {
         writer: TrajectoryWriter::new(meta),
@@ -495,6 +501,22 @@ pub fn run_to_dir(
     }
     if write_traj {
         traj.writer.write(&out.join("trajectories.nc"))?;
+    }
+    if let Some(spacing) = sim.cfg.output.grid_spacing_m {
+        let t = crate::io::trajectories::Trajectories::read(&out.join("trajectories.nc"))?;
+        let every = (sim.cfg.output.grid_interval_s / sim.cfg.time.full_step_s).round() as usize;
+        let times: Vec<usize> = (0..t.times_s.len()).step_by(every.max(1)).collect();
+        let g = crate::grid::grid_run(&sim.cfg, &sim.dynamics.basin, &t, spacing, None, &times)?;
+        crate::grid::write_grid_nc(
+            &out.join("grid.nc"),
+            &g,
+            &sim.dynamics.projection,
+            &format!(
+                "sphice run {} on a {} km grid",
+                sim.cfg.scenario.name,
+                spacing / 1e3
+            ),
+        )?;
     }
     let s = summary(
         &sim,

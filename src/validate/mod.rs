@@ -701,6 +701,8 @@ mod tests {
             h: vec![],
             a: vec![],
             area: vec![],
+            regions: vec![],
+            origin_fraction: vec![],
         };
         for i in -8..=8 {
             for j in -8..=8 {
