@@ -722,6 +722,7 @@ mod tests {
             source: "sphice test".into(),
             history: "cargo test".into(),
             extra: vec![("institution".into(), "nowhere".into())],
+            regions: vec![],
         }
     }
 
