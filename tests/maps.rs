@@ -67,6 +67,12 @@ fn every_map_type_renders_with_its_coastline() {
     };
     assert_eq!(red(&tracks), 0);
     assert!(red(&mean) > 500, "no arrows drawn");
+    // the animation writes one frame per output time after the first
+    let frames = dir.join("anim");
+    let n = sphice::plot::maps::animate_trajectories(&dir, None, 2.0, &frames).unwrap();
+    assert_eq!(n, 4);
+    let (_, _, var, coast) = inspect(&frames.join("frame_0004.png"));
+    assert!(var > 100.0 && coast);
     // a period outside the run is an error, not an empty picture
     let e = maps(&dir, Some("2025-01-01"), 5.0, false, &tracks, false).unwrap_err();
     assert!(format!("{e:#}").contains("output time"), "{e:#}");

@@ -110,6 +110,10 @@ enum Plot {
         /// Overlay the mean velocity on a regular grid as arrows.
         #[arg(long)]
         grid_mean: bool,
+        /// Write a numbered PNG sequence (one frame per output time) into DIR/animation/ or
+        /// --out, for talks.
+        #[arg(long, conflicts_with = "grid_mean")]
+        animate: bool,
         /// Output image (default DIR/trajectories_FROM_Nd.png).
         #[arg(long)]
         out: Option<PathBuf>,
@@ -465,9 +469,25 @@ fn main() {
                     dir,
                     from,
                     days,
+                    animate: true,
+                    out,
+                    ..
+                },
+        }) => {
+            let out = out.unwrap_or_else(|| dir.join("animation"));
+            sphice::plot::maps::animate_trajectories(&dir, from.as_deref(), days, &out)
+                .map(|n| eprintln!("[sphice] wrote {n} frames in {}", out.display()))
+        }
+        Some(Command::Plot {
+            what:
+                Plot::Trajectories {
+                    dir,
+                    from,
+                    days,
                     grid_mean,
                     out,
                     svg,
+                    ..
                 },
         }) => {
             let ext = if svg { "svg" } else { "png" };

@@ -552,6 +552,62 @@ impl Figure for OriginMap<'_> {
     }
 }
 
+/// `sphice plot trajectories --animate`: a numbered PNG sequence `frame_0001.png`, … in
+/// `out_dir`, one frame per output time from `from` over `days`, each with the tracks so far.
+/// Returns the number of frames. (Join them with e.g. `ffmpeg -i frame_%04d.png anim.gif`.)
+pub fn animate_trajectories(
+    dir: &std::path::Path,
+    from: Option<&str>,
+    days: f64,
+    out_dir: &std::path::Path,
+) -> Result<usize> {
+    use anyhow::{Context, ensure};
+    ensure!(days > 0.0, "--days must be positive");
+    let (cfg, traj, geo) = load_run(dir)?;
+    let t0 = secs_of(&traj, from)?;
+    let t1 = t0 + days * crate::config::DAY_S;
+    let ks: Vec<usize> = (0..traj.times_s.len())
+        .filter(|&k| traj.times_s[k] >= t0 - 1.0 && traj.times_s[k] <= t1 + 1.0)
+        .collect();
+    ensure!(
+        ks.len() >= 2,
+        "the run has {} output time(s) in the period",
+        ks.len()
+    );
+    std::fs::create_dir_all(out_dir)
+        .with_context(|| format!("cannot create {}", out_dir.display()))?;
+    for (f, e) in (1..ks.len()).enumerate() {
+        let tracks: Vec<Track> = (0..traj.ids.len())
+            .map(|r| {
+                ks[..=e]
+                    .iter()
+                    .map(|&k| traj.at(r, k))
+                    .filter(|&i| traj.x[i].is_finite())
+                    .map(|i| (traj.x[i], traj.y[i]))
+                    .collect::<Track>()
+            })
+            .filter(|t| !t.is_empty())
+            .collect();
+        let date = crate::config::format_time(
+            traj.start
+                + chrono::Duration::milliseconds((traj.times_s[ks[e]] * 1000.0).round() as i64),
+        );
+        super::render_to_file(
+            &out_dir.join(format!("frame_{:04}.png", f + 1)),
+            (1000, 1040),
+            false,
+            &TrackMap {
+                tracks: &tracks,
+                arrows: &[],
+                arrow_spacing: 150e3,
+                geography: geo.as_ref(),
+                title: format!("{}: cell tracks to {date}", cfg.scenario.name),
+            },
+        )?;
+    }
+    Ok(ks.len() - 1)
+}
+
 /// `sphice plot origins`: the cells at the output time nearest `time`, coloured by the source
 /// region of most of their ice (fainter where the mix is less pure).
 pub fn plot_origins(
