@@ -732,12 +732,57 @@ pub enum DivergenceUpdate {
     Euler,
 }
 
-/// Settings of the ice-state update between RKF45 sub-steps.
-#[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
+/// Settings of the ice-state update between RKF45 sub-steps and of the thermodynamics.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct ThermoConfig {
     /// Time discretisation of −hD, −AD and aD.
     pub divergence_update: DivergenceUpdate,
+    /// Thermodynamic sources S_h, S_A (eqs 12–13).
+    pub sources: ThermoSources,
+    /// Growth-rate table f(h, month), cm/day: `builtin:placeholder` (SPEC §6.2, not the
+    /// Thorndike et al. 1975 values) or a CSV of the same layout.
+    pub growth_table: String,
+    /// Hibler's lead-closing thickness h_lead of eq 13, m (0.5).
+    pub h_lead_m: f64,
+    /// Between months the table is a step function (`step`, default) or linear between
+    /// mid-month values (`linear`).
+    pub month_interpolation: MonthInterpolation,
+}
+
+impl Default for ThermoConfig {
+    fn default() -> Self {
+        Self {
+            divergence_update: DivergenceUpdate::default(),
+            sources: ThermoSources::default(),
+            growth_table: "builtin:placeholder".into(),
+            h_lead_m: 0.5,
+            month_interpolation: MonthInterpolation::default(),
+        }
+    }
+}
+
+/// Which thermodynamic sources drive h and A.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ThermoSources {
+    /// None: h and A change only by divergence (the default until the cell lifecycle, which
+    /// removes melted cells and makes new ones, is in place).
+    #[default]
+    None,
+    /// Hibler (1979) sources from the growth-rate table `growth_table` (the paper's choice).
+    GrowthTable,
+}
+
+/// How the monthly growth table is read between months.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum MonthInterpolation {
+    /// The calendar month's column (SPEC §6.2 [DEC]).
+    #[default]
+    Step,
+    /// Linear between mid-month values.
+    Linear,
 }
 
 /// Output settings.
@@ -1036,6 +1081,7 @@ impl Config {
                 }
             }
         }
+        positive("thermo.h_lead_m", self.thermo.h_lead_m)?;
         let mut names: Vec<&str> = vec![];
         for (k, r) in self.tracing.regions.iter().enumerate() {
             let key = format!("tracing.regions[{k}]");

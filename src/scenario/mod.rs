@@ -14,7 +14,6 @@ use crate::forcing::{self, Role};
 use crate::geo::{Basin, Projection, domain};
 use crate::rheology;
 use crate::sph::NearestPoint;
-use crate::thermo::NoSources;
 
 /// Built-in scenarios: (name, TOML text). They need no external data.
 pub const BUILTIN: &[(&str, &str)] = &[
@@ -150,7 +149,7 @@ pub fn build(cfg: &Config) -> Result<Initial> {
         rheology::from_config(&cfg.physics),
         forcing::from_config(cfg, &cfg.wind, Role::Wind)?,
         forcing::from_config(cfg, &cfg.ocean, Role::Ocean)?,
-        Box::new(NoSources),
+        crate::thermo::from_config(cfg)?,
         basin,
     );
     Ok(Initial { cells, dynamics })

@@ -1,8 +1,201 @@
 //! Ice thickness, compactness and area between RKF45 sub-steps (eqs 10–11) and the thermodynamic
-//! sources behind the [`Thermodynamics`] trait (eqs 12–13). The core engine uses [`NoSources`];
-//! the growth table and the air-temperature law arrive with the thermodynamics issue.
+//! sources behind the [`Thermodynamics`] trait (eqs 12–13): [`NoSources`], and [`Hibler`] with a
+//! [`GrowthTable`] f(h, month) (the paper's choice; the committed table is SPEC §6.2's
+//! placeholder, replaceable by the Thorndike et al. 1975 values).
 
-use crate::config::DivergenceUpdate;
+use anyhow::{Context, Result, bail, ensure};
+use chrono::{Datelike, NaiveDateTime};
+
+use crate::config::{Config, DivergenceUpdate, MonthInterpolation, ThermoSources};
+
+/// The committed placeholder growth table (SPEC §6.2), cm/day.
+pub const BUILTIN_GROWTH_TABLE: &str = include_str!("../../assets/growth_table_placeholder.csv");
+
+/// A thermodynamic growth-rate table f(h, month): thickness nodes × 12 months, m/s.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GrowthTable {
+    /// Thickness nodes, m, ascending from 0.
+    pub h: Vec<f64>,
+    /// Rates [node][month], m/s.
+    pub rate: Vec<[f64; 12]>,
+}
+
+impl GrowthTable {
+    /// Parse the CSV layout of `assets/growth_table_placeholder.csv` (`#` comments, a header,
+    /// then h_m and 12 monthly rates in cm/day per row); `file` names it in errors.
+    pub fn parse(text: &str, file: &str) -> Result<GrowthTable> {
+        let mut rows = text
+            .lines()
+            .enumerate()
+            .filter(|(_, l)| !l.trim().is_empty() && !l.trim_start().starts_with('#'));
+        match rows.next() {
+            Some((_, h)) if h.split(',').count() == 13 => {}
+            Some((i, h)) => bail!(
+                "{file} line {}: header `{h}` must have 13 columns (h_m, jan..dec)",
+                i + 1
+            ),
+            None => bail!("{file}: no header and no rows"),
+        }
+        let (mut hs, mut rate) = (vec![], vec![]);
+        for (i, line) in rows {
+            let f: Vec<&str> = line.split(',').map(str::trim).collect();
+            ensure!(
+                f.len() == 13,
+                "{file} line {}: expected 13 columns (h_m and 12 months), found {}",
+                i + 1,
+                f.len()
+            );
+            let num = |k: usize| -> Result<f64> {
+                let v: f64 = f[k].parse().with_context(|| {
+                    format!(
+                        "{file} line {} column {}: `{}` is not a number",
+                        i + 1,
+                        k + 1,
+                        f[k]
+                    )
+                })?;
+                ensure!(v.is_finite(), "{file} line {}: non-finite value", i + 1);
+                Ok(v)
+            };
+            let h = num(0)?;
+            ensure!(
+                hs.last().is_none_or(|&p| h > p) && h >= 0.0,
+                "{file} line {}: thickness {h} must be non-negative and above the row before",
+                i + 1
+            );
+            let mut r = [0.0; 12];
+            for (m, slot) in r.iter_mut().enumerate() {
+                *slot = num(m + 1)? / 100.0 / 86400.0;
+            }
+            hs.push(h);
+            rate.push(r);
+        }
+        ensure!(
+            hs.len() >= 2,
+            "{file}: at least two thickness rows are needed"
+        );
+        ensure!(
+            hs[0] == 0.0,
+            "{file}: the first row must be h = 0 (open water)"
+        );
+        Ok(GrowthTable { h: hs, rate })
+    }
+
+    /// The table a configuration names.
+    pub fn load(spec: &str) -> Result<GrowthTable> {
+        if spec == "builtin:placeholder" {
+            return Self::parse(BUILTIN_GROWTH_TABLE, spec);
+        }
+        let text = std::fs::read_to_string(spec)
+            .with_context(|| format!("cannot read the growth table {spec}"))?;
+        Self::parse(&text, spec)
+    }
+
+    /// f(h) in month `m` (0–11), m/s: linear between nodes, constant beyond the last.
+    pub fn rate_in_month(&self, h: f64, m: usize) -> f64 {
+        let n = self.h.len();
+        if h >= self.h[n - 1] {
+            return self.rate[n - 1][m];
+        }
+        let h = h.max(0.0);
+        let k = self.h.partition_point(|&v| v <= h).clamp(1, n - 1);
+        let s = (h - self.h[k - 1]) / (self.h[k] - self.h[k - 1]);
+        (1.0 - s) * self.rate[k - 1][m] + s * self.rate[k][m]
+    }
+}
+
+/// Hibler (1979) thermodynamic sources from a growth table (eqs 12–13):
+/// S_h = f(h/A) A + f(0)(1 − A), S_A = max[f(0)(1 − A)/h_lead, 0] + min[A S_h/(2h), 0].
+#[derive(Debug, Clone)]
+pub struct Hibler {
+    /// The growth table.
+    pub table: GrowthTable,
+    /// h_lead, m.
+    pub h_lead: f64,
+    /// Run start (t = 0).
+    pub start: NaiveDateTime,
+    /// Reading of the table between months.
+    pub months: MonthInterpolation,
+}
+
+impl Hibler {
+    /// f(h) at time `t` (s since the start), m/s.
+    pub fn rate(&self, h: f64, t: f64) -> f64 {
+        let when = self.start + chrono::Duration::milliseconds((t * 1000.0) as i64);
+        let m = when.month0() as usize;
+        match self.months {
+            MonthInterpolation::Step => self.table.rate_in_month(h, m),
+            MonthInterpolation::Linear => {
+                // position within the month relative to its middle
+                let days = days_in_month(when.year(), when.month()) as f64;
+                let frac = (when.day0() as f64 + when.num_seconds_from_midnight_f64() / 86400.0)
+                    / days
+                    - 0.5;
+                let other = if frac >= 0.0 {
+                    (m + 1) % 12
+                } else {
+                    (m + 11) % 12
+                };
+                let w = frac.abs();
+                (1.0 - w) * self.table.rate_in_month(h, m) + w * self.table.rate_in_month(h, other)
+            }
+        }
+    }
+}
+
+trait SecondsFromMidnight {
+    fn num_seconds_from_midnight_f64(&self) -> f64;
+}
+
+impl SecondsFromMidnight for NaiveDateTime {
+    fn num_seconds_from_midnight_f64(&self) -> f64 {
+        use chrono::Timelike;
+        self.num_seconds_from_midnight() as f64
+    }
+}
+
+fn days_in_month(y: i32, m: u32) -> u32 {
+    let first = chrono::NaiveDate::from_ymd_opt(y, m, 1).expect("valid month");
+    let next = if m == 12 {
+        chrono::NaiveDate::from_ymd_opt(y + 1, 1, 1)
+    } else {
+        chrono::NaiveDate::from_ymd_opt(y, m + 1, 1)
+    }
+    .expect("valid month");
+    (next - first).num_days() as u32
+}
+
+impl Thermodynamics for Hibler {
+    fn sources(&self, t: f64, h: f64, a: f64) -> (f64, f64) {
+        let a_eff = a.max(1e-3);
+        let f0 = self.rate(0.0, t);
+        let s_h = self.rate(h / a_eff, t) * a + f0 * (1.0 - a);
+        let grow = (f0 * (1.0 - a) / self.h_lead).max(0.0);
+        let melt = if h > 0.0 {
+            (a * s_h / (2.0 * h)).min(0.0)
+        } else {
+            0.0
+        };
+        (s_h, grow + melt)
+    }
+    fn name(&self) -> &'static str {
+        "growth-table"
+    }
+}
+
+/// The thermodynamics a configuration asks for.
+pub fn from_config(cfg: &Config) -> Result<Box<dyn Thermodynamics>> {
+    Ok(match cfg.thermo.sources {
+        ThermoSources::None => Box::new(NoSources),
+        ThermoSources::GrowthTable => Box::new(Hibler {
+            table: GrowthTable::load(&cfg.thermo.growth_table)
+                .context("config key `thermo.growth_table`")?,
+            h_lead: cfg.thermo.h_lead_m,
+            start: cfg.start(),
+            months: cfg.thermo.month_interpolation,
+        }),
+    })
+}
 
 /// Thermodynamic source terms S_h (m/s) and S_A (1/s) of a cell.
 pub trait Thermodynamics: Sync + Send {
@@ -94,6 +287,121 @@ mod tests {
         let want = 2.0 * (1.0 - x) * x.exp();
         assert!((h * area - want).abs() < 1e-15);
         assert!(((h * area - 2.0) / 2.0 + x * x / 2.0).abs() < x.powi(3));
+    }
+
+    fn table() -> GrowthTable {
+        GrowthTable::parse(BUILTIN_GROWTH_TABLE, "builtin").unwrap()
+    }
+
+    #[test]
+    fn the_placeholder_table_reads_as_spec_6_2() {
+        let t = table();
+        let cm_day = |v: f64| v * 100.0 * 86400.0;
+        assert_eq!(t.h.len(), 11);
+        assert!((cm_day(t.rate_in_month(0.0, 0)) - 12.82).abs() < 1e-9);
+        assert!((cm_day(t.rate_in_month(3.0, 6)) + 0.76).abs() < 1e-9);
+        // linear between nodes, constant beyond 6 m
+        let mid = cm_day(t.rate_in_month(1.25, 0));
+        assert!((mid - 0.5 * (0.97 + 0.65)).abs() < 1e-9);
+        assert_eq!(t.rate_in_month(9.0, 1), t.rate_in_month(6.0, 1));
+    }
+
+    #[test]
+    fn bad_growth_tables_name_the_line() {
+        let e = GrowthTable::parse("h_m,jan\n0,1\n", "t.csv").unwrap_err();
+        assert!(format!("{e:#}").contains("t.csv line 1"), "{e:#}");
+        let head = "h_m,a,b,c,d,e,f,g,h,i,j,k,l\n";
+        let e = GrowthTable::parse(
+            &format!("{head}0,1,1,1,1,1,1,1,1,1,1,1,x\n1,1,1,1,1,1,1,1,1,1,1,1,1\n"),
+            "t.csv",
+        )
+        .unwrap_err();
+        assert!(format!("{e:#}").contains("line 2 column 13"), "{e:#}");
+        let e = GrowthTable::parse(
+            &format!("{head}1,1,1,1,1,1,1,1,1,1,1,1,1\n0,1,1,1,1,1,1,1,1,1,1,1,1\n"),
+            "t.csv",
+        )
+        .unwrap_err();
+        assert!(format!("{e:#}").contains("above the row before"), "{e:#}");
+    }
+
+    /// 40 years of one column from h = 0.5 m with 6-hourly steps: (mean, min, max) of h over the
+    /// last year, and the last A. With `hold_compact`, A stays 1 and dh/dt = f(h, month);
+    /// otherwise the full Hibler sources act on A too.
+    fn column(hold_compact: bool) -> (f64, f64, f64, f64) {
+        let start = chrono::NaiveDate::from_ymd_opt(2001, 1, 1)
+            .unwrap()
+            .and_hms_opt(0, 0, 0)
+            .unwrap();
+        let th = Hibler {
+            table: table(),
+            h_lead: 0.5,
+            start,
+            months: MonthInterpolation::Step,
+        };
+        let (mut h, mut a, mut area) = (0.5, 1.0, 1e10);
+        let dt = 21600.0;
+        let steps = (40.0 * 365.0 * 86400.0 / dt) as usize;
+        let per_year = (365.0 * 86400.0 / dt) as usize;
+        let (mut lo, mut hi, mut sum, mut n) = (f64::MAX, f64::MIN, 0.0, 0);
+        for k in 0..steps {
+            let t = k as f64 * dt;
+            let s = if hold_compact {
+                (th.rate(h, t), 0.0)
+            } else {
+                th.sources(t, h, a)
+            };
+            advance_ice(&mut h, &mut a, &mut area, 0.0, dt, s, EXP);
+            if k >= steps - per_year {
+                (lo, hi, sum, n) = (lo.min(h), hi.max(h), sum + h, n + 1);
+            }
+        }
+        (sum / n as f64, lo, hi, a)
+    }
+
+    /// SPEC §6.2's sanity check: a compact (A = 1) column under the placeholder table
+    /// equilibrates at about 3.3 m, with an annual range of 3.05–3.55 m.
+    #[test]
+    fn a_single_column_reaches_the_equilibrium_thickness() {
+        let (mean, lo, hi, _) = column(true);
+        eprintln!("compact column: mean {mean:.3} m, range {lo:.3}–{hi:.3} m");
+        assert!((mean - 3.3).abs() < 0.1, "mean {mean}");
+        assert!(
+            (lo - 3.05).abs() < 0.1 && (hi - 3.55).abs() < 0.1,
+            "{lo}–{hi}"
+        );
+        // with the full Hibler sources, summer melt opens leads (S_A < 0), so less ice
+        // survives: the mean equilibrium is thinner
+        let (mean_h, lo_h, hi_h, a_end) = column(false);
+        eprintln!(
+            "Hibler column: mean {mean_h:.3} m, range {lo_h:.3}–{hi_h:.3} m, A on 1 Jan {a_end:.4}"
+        );
+        assert!(mean_h < mean && mean_h > 2.5, "Hibler mean {mean_h}");
+    }
+
+    #[test]
+    fn open_water_freezes_and_closes_leads() {
+        let start = chrono::NaiveDate::from_ymd_opt(2001, 1, 1)
+            .unwrap()
+            .and_hms_opt(0, 0, 0)
+            .unwrap();
+        let th = Hibler {
+            table: table(),
+            h_lead: 0.5,
+            start,
+            months: MonthInterpolation::Step,
+        };
+        // January, half open water: S_h = f(h/A)A + f(0)(1 − A); S_A = f(0)(1 − A)/h_lead
+        let (sh, sa) = th.sources(0.0, 0.5, 0.5);
+        let f0 = th.rate(0.0, 0.0);
+        let f1 = th.rate(1.0, 0.0);
+        assert!((sh - (0.5 * f1 + 0.5 * f0)).abs() < 1e-18);
+        assert!((sa - f0 * 0.5 / 0.5).abs() < 1e-18);
+        // July melt: S_A carries the melt term A S_h/(2h) < 0
+        let july = 190.0 * 86400.0;
+        let (sh, sa) = th.sources(july, 1.0, 1.0);
+        assert!(sh < 0.0);
+        assert!((sa - sh / 2.0).abs() < 1e-18);
     }
 
     #[test]
