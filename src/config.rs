@@ -38,6 +38,8 @@ pub struct Config {
     pub ice: IceInit,
     /// Ice thickness, compactness and area updates between sub-steps.
     pub thermo: ThermoConfig,
+    /// The cell lifecycle: removal of ice-free cells.
+    pub cells: CellsConfig,
     /// Input data of the real forcing.
     pub forcing: ForcingConfig,
     /// Geostrophic wind forcing.
@@ -762,6 +764,25 @@ impl Default for ThermoConfig {
     }
 }
 
+/// The cell lifecycle (SPEC §9).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct CellsConfig {
+    /// A cell with h at or below this has lost its ice and is removed, m **[DEC]** 1e-3.
+    pub remove_h_m: f64,
+    /// A cell with A at or below this has lost its ice and is removed **[DEC]** 1e-3.
+    pub remove_a: f64,
+}
+
+impl Default for CellsConfig {
+    fn default() -> Self {
+        Self {
+            remove_h_m: 1e-3,
+            remove_a: 1e-3,
+        }
+    }
+}
+
 /// Which thermodynamic sources drive h and A.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -1082,6 +1103,13 @@ impl Config {
             }
         }
         positive("thermo.h_lead_m", self.thermo.h_lead_m)?;
+        nonneg("cells.remove_h_m", self.cells.remove_h_m)?;
+        if !(0.0..1.0).contains(&self.cells.remove_a) {
+            bail!(
+                "config key `cells.remove_a` must be in [0, 1), got {}",
+                self.cells.remove_a
+            );
+        }
         let mut names: Vec<&str> = vec![];
         for (k, r) in self.tracing.regions.iter().enumerate() {
             let key = format!("tracing.regions[{k}]");

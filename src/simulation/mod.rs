@@ -66,6 +66,8 @@ pub struct Simulation {
     pub u_integral: Vec<[f64; 2]>,
     /// Ice exported through each open boundary so far.
     pub export: Vec<Export>,
+    /// Cells removed because they lost their ice (melt), with their remaining ice.
+    pub melted: Export,
     neighbours: NeighbourLists,
     last_rebuild: Option<f64>,
     rk: Integrator,
@@ -120,6 +122,12 @@ impl Simulation {
             steps: vec![],
             u_integral: vec![[0.0; 2]; n],
             export,
+            melted: Export {
+                name: "melted (ice-free cells removed)".into(),
+                cells: 0,
+                ice_area_m2: 0.0,
+                volume_m3: 0.0,
+            },
             neighbours: NeighbourLists::default(),
             last_rebuild: None,
             rk,
@@ -233,6 +241,7 @@ impl Simulation {
         self.stats.merge(&step_stats);
         self.smooth();
         self.remove_exported();
+        self.remove_ice_free();
         self.steps.push(FullStepInfo {
             t_end: self.t,
             accepted: step_stats.accepted,
@@ -285,10 +294,34 @@ impl Simulation {
             e.ice_area_m2 += c.area[i] * c.conc[i];
             e.volume_m3 += c.area[i] * c.h[i];
         }
+        self.drop_cells(&keep);
+    }
+
+    /// Remove the cells that have lost their ice: h ≤ `cells.remove_h_m` or A ≤
+    /// `cells.remove_a` (SPEC §9). What ice they still held is booked in `melted`.
+    pub fn remove_ice_free(&mut self) {
+        let (hm, am) = (self.cfg.cells.remove_h_m, self.cfg.cells.remove_a);
+        let c = &self.cells;
+        let keep: Vec<bool> = (0..c.len())
+            .map(|i| c.h[i] > hm && c.conc[i] > am)
+            .collect();
+        if keep.iter().all(|&k| k) {
+            return;
+        }
+        for i in (0..c.len()).filter(|&i| !keep[i]) {
+            self.melted.cells += 1;
+            self.melted.ice_area_m2 += c.area[i] * c.conc[i];
+            self.melted.volume_m3 += c.area[i] * c.h[i];
+        }
+        self.drop_cells(&keep);
+    }
+
+    /// Drop the cells with `keep[i]` false and rebuild the neighbour lists.
+    fn drop_cells(&mut self, keep: &[bool]) {
         let mut k = keep.iter();
         self.u_integral
             .retain(|_| *k.next().expect("one flag per cell"));
-        self.cells.retain(&keep);
+        self.cells.retain(keep);
         self.rebuild_neighbours();
     }
 
@@ -437,6 +470,7 @@ pub fn summary(
         "cells_outside_domain_end": sim.cells_outside(),
         "cells_on_land_end": sim.cells_on_land(),
         "export": sim.export,
+        "melted": sim.melted,
         "ice_volume_start_m3": volume_start,
         "ice_volume_end_m3": sim.cells.volume(),
         "wall_seconds": wall_s,
@@ -533,4 +567,37 @@ pub fn run_to_dir(
         )?;
     }
     Ok(s)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Removal at the thresholds of SPEC §9: h ≤ 1e-3 m or A ≤ 1e-3 goes, its remaining ice is
+    /// booked as melted, and the rest of the pack (ids, state, origins) is untouched.
+    #[test]
+    fn ice_free_cells_are_removed_and_booked() {
+        let cfg = crate::scenario::load("free-drift", &[]).unwrap();
+        let mut sim = Simulation::new(cfg).unwrap();
+        let n = sim.cells.len();
+        sim.cells.h[3] = 1e-3; // at the threshold: removed
+        sim.cells.conc[7] = 5e-4;
+        sim.cells.h[8] = 1.1e-3; // just above: kept
+        let (area3, area7, h7) = (sim.cells.area[3], sim.cells.area[7], sim.cells.h[7]);
+        let v_before = sim.cells.volume();
+        let id9 = sim.cells.id[9];
+        sim.remove_ice_free();
+        assert_eq!(sim.cells.len(), n - 2);
+        assert_eq!(sim.u_integral.len(), n - 2);
+        assert_eq!(sim.cells.origin.len(), n - 2);
+        assert!(!sim.cells.id.contains(&3) && !sim.cells.id.contains(&7));
+        assert_eq!(sim.cells.id[7], id9, "order kept");
+        assert_eq!(sim.melted.cells, 2);
+        let melted_v = area3 * 1e-3 + area7 * h7;
+        assert!((sim.melted.volume_m3 - melted_v).abs() < 1e-6 * melted_v);
+        assert!((v_before - sim.cells.volume() - melted_v).abs() < 1e-9 * v_before);
+        // nothing more to remove
+        sim.remove_ice_free();
+        assert_eq!(sim.melted.cells, 2);
+    }
 }
