@@ -772,6 +772,10 @@ pub struct CellsConfig {
     pub remove_h_m: f64,
     /// A cell with A at or below this has lost its ice and is removed **[DEC]** 1e-3.
     pub remove_a: f64,
+    /// Merge pairs of cells closer than `domain.merge_distance_m` (0.4Δx) once per full step.
+    pub merge: bool,
+    /// How a merged cell's state is made.
+    pub merge_rule: MergeRule,
 }
 
 impl Default for CellsConfig {
@@ -779,8 +783,23 @@ impl Default for CellsConfig {
         Self {
             remove_h_m: 1e-3,
             remove_a: 1e-3,
+            merge: true,
+            merge_rule: MergeRule::default(),
         }
     }
+}
+
+/// The state of a merged cell (SPEC §9).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum MergeRule {
+    /// Area-weighted position, h and A, volume-weighted (a·h) velocity, a = a₁ + a₂: conserves
+    /// area, volume, ice area and momentum (SPEC's recommended option).
+    #[default]
+    Conserving,
+    /// The paper's literal arithmetic means of position, velocity, h and A, a = a₁ + a₂
+    /// (does not conserve volume when the areas differ).
+    Mean,
 }
 
 /// Which thermodynamic sources drive h and A.

@@ -40,6 +40,106 @@ pub struct Origin {
     pub mix: Vec<f64>,
 }
 
+/// Merge every pair of cells closer than `dist`, closest pairs first, each cell at most once
+/// (SPEC §9). The merged cell keeps the id and origin time/position of the partner with more
+/// ice volume, and takes the ice-area-weighted origin mix. Returns the (kept, gone) id pairs
+/// and the keep flags; the caller drops the gone cells ([`Cells::retain`]).
+pub fn merge_close(
+    cells: &mut Cells,
+    dist: f64,
+    rule: crate::config::MergeRule,
+) -> (Vec<(u64, u64)>, Vec<bool>) {
+    use crate::config::MergeRule;
+    let n = cells.len();
+    let mut pairs: Vec<(f64, usize, usize)> = vec![];
+    // a uniform grid of buckets of size `dist` keeps this O(n)
+    let mut buckets: std::collections::HashMap<(i64, i64), Vec<usize>> =
+        std::collections::HashMap::new();
+    let key = |x: f64, y: f64| ((x / dist).floor() as i64, (y / dist).floor() as i64);
+    for i in 0..n {
+        buckets
+            .entry(key(cells.x[i], cells.y[i]))
+            .or_default()
+            .push(i);
+    }
+    for i in 0..n {
+        let (bx, by) = key(cells.x[i], cells.y[i]);
+        for dx in -1..=1 {
+            for dy in -1..=1 {
+                if let Some(b) = buckets.get(&(bx + dx, by + dy)) {
+                    for &j in b {
+                        if j > i {
+                            let r = (cells.x[i] - cells.x[j]).hypot(cells.y[i] - cells.y[j]);
+                            if r < dist {
+                                pairs.push((r, i, j));
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+    pairs.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)).then(a.2.cmp(&b.2)));
+    let mut used = vec![false; n];
+    let mut keep = vec![true; n];
+    let mut merged = vec![];
+    for (_, i, j) in pairs {
+        if used[i] || used[j] {
+            continue;
+        }
+        used[i] = true;
+        used[j] = true;
+        // the survivor is the partner with more ice volume (ties: the lower index)
+        let (k, g) = if cells.area[j] * cells.h[j] > cells.area[i] * cells.h[i] {
+            (j, i)
+        } else {
+            (i, j)
+        };
+        let (ak, ag) = (cells.area[k], cells.area[g]);
+        let a = ak + ag;
+        let (vk, vg) = (ak * cells.h[k], ag * cells.h[g]);
+        let avg = |p: f64, q: f64, wp: f64, wq: f64| {
+            if wp + wq > 0.0 {
+                (wp * p + wq * q) / (wp + wq)
+            } else {
+                0.5 * (p + q)
+            }
+        };
+        let mix = merge_mix(
+            (&cells.origin[k].mix, ak * cells.conc[k]),
+            (&cells.origin[g].mix, ag * cells.conc[g]),
+        );
+        match rule {
+            MergeRule::Conserving => {
+                cells.x[k] = avg(cells.x[k], cells.x[g], ak, ag);
+                cells.y[k] = avg(cells.y[k], cells.y[g], ak, ag);
+                cells.u[k] = avg(cells.u[k], cells.u[g], vk, vg);
+                cells.v[k] = avg(cells.v[k], cells.v[g], vk, vg);
+                cells.h[k] = (vk + vg) / a;
+                cells.conc[k] = (ak * cells.conc[k] + ag * cells.conc[g]) / a;
+            }
+            MergeRule::Mean => {
+                for f in [
+                    &mut cells.x,
+                    &mut cells.y,
+                    &mut cells.u,
+                    &mut cells.v,
+                    &mut cells.h,
+                    &mut cells.conc,
+                ] {
+                    f[k] = 0.5 * (f[k] + f[g]);
+                }
+            }
+        }
+        cells.conc[k] = cells.conc[k].clamp(0.0, 1.0);
+        cells.area[k] = a;
+        cells.origin[k].mix = mix;
+        keep[g] = false;
+        merged.push((cells.id[k], cells.id[g]));
+    }
+    (merged, keep)
+}
+
 /// The origin mix of two cells merged: their region fractions weighted by ice area a·A.
 pub fn merge_mix(a: (&[f64], f64), b: (&[f64], f64)) -> Vec<f64> {
     let (wa, wb) = (a.1.max(0.0), b.1.max(0.0));
@@ -213,6 +313,82 @@ mod tests {
         let n = merge_mix((&m, 4e10), (&[0.0, 0.0, 1.0], 4e10));
         assert_eq!(n, vec![0.375, 0.125, 0.5]);
         assert!((n.iter().sum::<f64>() - 1.0).abs() < 1e-15);
+    }
+
+    fn cell(x: f64, area: f64, h: f64, conc: f64, u: f64) -> NewCell {
+        NewCell {
+            x,
+            y: 0.0,
+            u,
+            v: -u,
+            conc,
+            h,
+            area,
+        }
+    }
+
+    #[test]
+    fn merging_conserves_area_volume_ice_area_and_momentum() {
+        let mut c = Cells::default();
+        // a close pair (30 km), a third cell 35 km from the second, a far one
+        c.push(cell(0.0, 1e10, 2.0, 0.9, 0.1));
+        c.push(cell(30e3, 0.6e10, 1.0, 0.5, -0.05));
+        c.push(cell(65e3, 1e10, 3.0, 1.0, 0.2));
+        c.push(cell(500e3, 1e10, 1.0, 1.0, 0.0));
+        for (k, m) in [[1.0, 0.0], [0.0, 1.0], [1.0, 0.0], [0.0, 1.0]]
+            .iter()
+            .enumerate()
+        {
+            c.origin[k].mix = m.to_vec();
+        }
+        let sums = |c: &Cells| {
+            let mut s = [0.0; 6];
+            for i in 0..c.len() {
+                let (a, h) = (c.area[i], c.h[i]);
+                s[0] += a;
+                s[1] += a * h;
+                s[2] += a * c.conc[i];
+                s[3] += a * h * c.u[i];
+                s[4] += a * h * c.v[i];
+                s[5] += a * c.conc[i] * c.origin[i].mix[0];
+            }
+            s
+        };
+        let before = sums(&c);
+        let (merged, keep) = merge_close(&mut c, 40e3, crate::config::MergeRule::Conserving);
+        c.retain(&keep);
+        // the closest pair (0 and 1, 30 km) goes first; 2 is 35 km from 1 but 1 is taken
+        assert_eq!(merged, vec![(0, 1)]);
+        assert_eq!(c.len(), 3);
+        let after = sums(&c);
+        for (k, (a, b)) in before.iter().zip(&after).enumerate() {
+            assert!(
+                (a - b).abs() <= 1e-12 * a.abs().max(1.0),
+                "budget {k}: {a} -> {b}"
+            );
+        }
+        // area-weighted position
+        assert!((c.x[0] - 0.6e10 * 30e3 / 1.6e10).abs() < 1e-6);
+        // the mix is weighted by ice area a·A: 0.9e10 of region 0 against 0.3e10 of region 1
+        assert!((c.origin[0].mix[0] - 0.75).abs() < 1e-12);
+        // the survivors are now more than 40 km apart: nothing more merges
+        assert!(
+            merge_close(&mut c, 40e3, crate::config::MergeRule::Conserving)
+                .0
+                .is_empty()
+        );
+    }
+
+    #[test]
+    fn the_literal_mean_merge_does_not_conserve_volume_of_unequal_cells() {
+        let mut c = Cells::default();
+        c.push(cell(0.0, 1e10, 2.0, 1.0, 0.0));
+        c.push(cell(10e3, 0.5e10, 1.0, 1.0, 0.0));
+        let v0 = c.volume();
+        let (_, keep) = merge_close(&mut c, 40e3, crate::config::MergeRule::Mean);
+        c.retain(&keep);
+        assert_eq!(c.h[0], 1.5);
+        assert!((c.volume() - v0).abs() > 0.01 * v0);
     }
 
     #[test]

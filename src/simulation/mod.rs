@@ -68,6 +68,8 @@ pub struct Simulation {
     pub export: Vec<Export>,
     /// Cells removed because they lost their ice (melt), with their remaining ice.
     pub melted: Export,
+    /// Pairs of cells merged so far.
+    pub merges: usize,
     neighbours: NeighbourLists,
     last_rebuild: Option<f64>,
     rk: Integrator,
@@ -128,6 +130,7 @@ impl Simulation {
                 ice_area_m2: 0.0,
                 volume_m3: 0.0,
             },
+            merges: 0,
             neighbours: NeighbourLists::default(),
             last_rebuild: None,
             rk,
@@ -242,6 +245,7 @@ impl Simulation {
         self.smooth();
         self.remove_exported();
         self.remove_ice_free();
+        self.merge_close();
         self.steps.push(FullStepInfo {
             t_end: self.t,
             accepted: step_stats.accepted,
@@ -314,6 +318,21 @@ impl Simulation {
             self.melted.volume_m3 += c.area[i] * c.h[i];
         }
         self.drop_cells(&keep);
+    }
+
+    /// Merge the pairs of cells closer than `domain.merge_distance_m` (SPEC §9,
+    /// [`crate::cells::merge_close`]), when `cells.merge` is on.
+    pub fn merge_close(&mut self) {
+        if !self.cfg.cells.merge {
+            return;
+        }
+        let dist = self.cfg.domain.merge_distance_m.expect("resolved");
+        let (merged, keep) =
+            crate::cells::merge_close(&mut self.cells, dist, self.cfg.cells.merge_rule);
+        if !merged.is_empty() {
+            self.merges += merged.len();
+            self.drop_cells(&keep);
+        }
     }
 
     /// Drop the cells with `keep[i]` false and rebuild the neighbour lists.
@@ -471,6 +490,7 @@ pub fn summary(
         "cells_on_land_end": sim.cells_on_land(),
         "export": sim.export,
         "melted": sim.melted,
+        "merges": sim.merges,
         "ice_volume_start_m3": volume_start,
         "ice_volume_end_m3": sim.cells.volume(),
         "wall_seconds": wall_s,
