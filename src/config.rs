@@ -776,6 +776,17 @@ pub struct CellsConfig {
     pub merge: bool,
     /// How a merged cell's state is made.
     pub merge_rule: MergeRule,
+    /// Create new cells at the initial lattice sites farther than `create_distance_m` from
+    /// every cell and coastal point, where open water freezes (f(0) > 0; needs a thermodynamics
+    /// law with a growth rate).
+    pub create: bool,
+    /// Distance to the nearest cell or coastal point beyond which a site gets a new cell, m
+    /// **[DEC]** (default 0.75Δx).
+    pub create_distance_m: Option<f64>,
+    /// Mean thickness of a new cell, m (Table 1 h_0: 0.1).
+    pub h_new_m: f64,
+    /// Compactness of a new cell **[DEC]** 1 (option h_new/h_lead = 0.2).
+    pub a_new: f64,
 }
 
 impl Default for CellsConfig {
@@ -785,6 +796,10 @@ impl Default for CellsConfig {
             remove_a: 1e-3,
             merge: true,
             merge_rule: MergeRule::default(),
+            create: true,
+            create_distance_m: None,
+            h_new_m: 0.1,
+            a_new: 1.0,
         }
     }
 }
@@ -912,6 +927,7 @@ impl Config {
         fill(&mut self.physics.coast_force_length_m, 0.25 * dx);
         fill(&mut self.physics.coast_force_rmin_m, 0.025 * dx);
         fill(&mut self.physics.coast_force_rcut_m, 2.0 * dx);
+        fill(&mut self.cells.create_distance_m, 0.75 * dx);
         if let IceInit::Gridded {
             a_file: Some(_),
             a_var,
@@ -1042,6 +1058,7 @@ impl Config {
         opt("domain.coast_area_m2", d.coast_area_m2)?;
         opt("domain.stress_offset_m", d.stress_offset_m)?;
         opt("domain.merge_distance_m", d.merge_distance_m)?;
+        opt("cells.create_distance_m", self.cells.create_distance_m)?;
         if d.kind == DomainKind::Box && !(d.xmax_m > d.xmin_m && d.ymax_m > d.ymin_m) {
             bail!(
                 "config keys `domain.xmin_m < domain.xmax_m` and `domain.ymin_m < domain.ymax_m` are required for a box domain"
@@ -1123,6 +1140,13 @@ impl Config {
         }
         positive("thermo.h_lead_m", self.thermo.h_lead_m)?;
         nonneg("cells.remove_h_m", self.cells.remove_h_m)?;
+        positive("cells.h_new_m", self.cells.h_new_m)?;
+        if !(self.cells.a_new > 0.0 && self.cells.a_new <= 1.0) {
+            bail!(
+                "config key `cells.a_new` must be in (0, 1], got {}",
+                self.cells.a_new
+            );
+        }
         if !(0.0..1.0).contains(&self.cells.remove_a) {
             bail!(
                 "config key `cells.remove_a` must be in [0, 1), got {}",

@@ -90,14 +90,7 @@ pub fn build(cfg: &Config) -> Result<Initial> {
         for i in 0..g.nx {
             let x = g.x0_m + i as f64 * g.dx_m;
             let y = g.y0_m + j as f64 * g.dx_m;
-            if !basin.is_ocean(x, y) {
-                continue;
-            }
-            if region
-                && coast_index
-                    .nearest(x, y)
-                    .is_some_and(|(_, r2)| r2 < min_coast * min_coast)
-            {
+            if !is_site(&basin, &coast_index, region, min_coast, x, y) {
                 continue;
             }
             let (h, conc) = match &cfg.ice {
@@ -153,6 +146,42 @@ pub fn build(cfg: &Config) -> Result<Initial> {
         basin,
     );
     Ok(Initial { cells, dynamics })
+}
+
+/// Whether the lattice node (x, y) can hold a cell: in open ocean and, in a region domain, at
+/// least `min_coast` from every coastal point.
+fn is_site(
+    basin: &Basin,
+    coast: &NearestPoint,
+    region: bool,
+    min_coast: f64,
+    x: f64,
+    y: f64,
+) -> bool {
+    basin.is_ocean(x, y)
+        && !(region
+            && coast
+                .nearest(x, y)
+                .is_some_and(|(_, r2)| r2 < min_coast * min_coast))
+}
+
+/// The nodes of the initial lattice that can hold a cell: the initial cells' sites, and the
+/// candidate sites of new cells (SPEC §9).
+pub fn lattice_sites(cfg: &Config, basin: &Basin) -> Vec<[f64; 2]> {
+    let coast = NearestPoint::new(&basin.coast_x, &basin.coast_y);
+    let region = cfg.domain.kind == DomainKind::Region;
+    let min_coast = cfg.domain.min_coast_distance_m.expect("resolved");
+    let g = &cfg.grid;
+    let mut out = vec![];
+    for j in 0..g.ny {
+        for i in 0..g.nx {
+            let (x, y) = (g.x0_m + i as f64 * g.dx_m, g.y0_m + j as f64 * g.dx_m);
+            if is_site(basin, &coast, region, min_coast, x, y) {
+                out.push([x, y]);
+            }
+        }
+    }
+    out
 }
 
 /// The tracing regions of a configuration, projected to the plane.

@@ -70,6 +70,10 @@ pub struct Simulation {
     pub melted: Export,
     /// Pairs of cells merged so far.
     pub merges: usize,
+    /// New cells made where open water froze, with their ice.
+    pub created: Export,
+    /// Candidate sites of new cells (the initial lattice's open-ocean nodes).
+    sites: Vec<[f64; 2]>,
     neighbours: NeighbourLists,
     last_rebuild: Option<f64>,
     rk: Integrator,
@@ -104,6 +108,7 @@ impl Simulation {
         };
         let n = init.cells.len();
         let duration = cfg.duration_s();
+        let sites = crate::scenario::lattice_sites(&cfg, &init.dynamics.basin);
         let mut export: Vec<Export> = vec![];
         for o in &init.dynamics.basin.open {
             if !export.iter().any(|e| e.name == o.name) {
@@ -131,6 +136,13 @@ impl Simulation {
                 volume_m3: 0.0,
             },
             merges: 0,
+            created: Export {
+                name: "created (new cells in freezing open water)".into(),
+                cells: 0,
+                ice_area_m2: 0.0,
+                volume_m3: 0.0,
+            },
+            sites,
             neighbours: NeighbourLists::default(),
             last_rebuild: None,
             rk,
@@ -246,6 +258,7 @@ impl Simulation {
         self.remove_exported();
         self.remove_ice_free();
         self.merge_close();
+        self.create_cells();
         self.steps.push(FullStepInfo {
             t_end: self.t,
             accepted: step_stats.accepted,
@@ -333,6 +346,82 @@ impl Simulation {
             self.merges += merged.len();
             self.drop_cells(&keep);
         }
+    }
+
+    /// Make new cells (SPEC §9) where open water freezes: at the initial lattice sites farther
+    /// than `cells.create_distance_m` from every cell and coastal point, when the
+    /// thermodynamics' open-water growth f(0) is positive. A new cell has h = `cells.h_new_m`,
+    /// A = `cells.a_new`, area Δx², and the Shepard SPH velocity of the cells around it.
+    pub fn create_cells(&mut self) {
+        if !self.cfg.cells.create {
+            return;
+        }
+        let Some(f0) = self.dynamics.thermo.open_water_growth(self.t) else {
+            return;
+        };
+        if f0 <= 0.0 || self.sites.is_empty() {
+            return;
+        }
+        let dist = self.cfg.cells.create_distance_m.expect("resolved");
+        let basin = &self.dynamics.basin;
+        let (mut gx, mut gy) = (self.cells.x.clone(), self.cells.y.clone());
+        gx.extend_from_slice(&basin.coast_x);
+        gy.extend_from_slice(&basin.coast_y);
+        let near = crate::sph::NearestPoint::new(&gx, &gy);
+        let new: Vec<[f64; 2]> = self
+            .sites
+            .iter()
+            .filter(|p| {
+                near.nearest(p[0], p[1])
+                    .is_none_or(|(_, r2)| r2 > dist * dist)
+            })
+            .copied()
+            .collect();
+        if new.is_empty() {
+            return;
+        }
+        let l = self.cfg.sph.length_scale_m.expect("resolved");
+        let kern = Gaussian::new(self.cfg.sph.kernel, l);
+        let regions = crate::scenario::tracing_regions(&self.cfg);
+        let dx = self.cfg.grid.dx_m;
+        let (h, a) = (self.cfg.cells.h_new_m, self.cfg.cells.a_new);
+        for p in new {
+            // Shepard-normalised SPH velocity of the cells within 3L
+            let c = &self.cells;
+            let (mut su, mut sv, mut sw) = (0.0, 0.0, 0.0);
+            for j in 0..c.len() {
+                let r2 = (c.x[j] - p[0]).powi(2) + (c.y[j] - p[1]).powi(2);
+                if r2 < 9.0 * l * l {
+                    let w = c.area[j] * crate::sph::Kernel::w(&kern, r2);
+                    (su, sv, sw) = (su + w * c.u[j], sv + w * c.v[j], sw + w);
+                }
+            }
+            let (u, v) = if sw > 0.0 {
+                (su / sw, sv / sw)
+            } else {
+                (0.0, 0.0)
+            };
+            self.cells.push(crate::cells::NewCell {
+                x: p[0],
+                y: p[1],
+                u,
+                v,
+                conc: a,
+                h,
+                area: dx * dx,
+            });
+            let last = self.cells.len() - 1;
+            self.cells.origin[last] = crate::cells::Origin {
+                time_s: self.t,
+                xy: p,
+                mix: crate::cells::tag(&regions, p[0], p[1]),
+            };
+            self.u_integral.push([0.0; 2]);
+            self.created.cells += 1;
+            self.created.ice_area_m2 += dx * dx * a;
+            self.created.volume_m3 += dx * dx * h;
+        }
+        self.rebuild_neighbours();
     }
 
     /// Drop the cells with `keep[i]` false and rebuild the neighbour lists.
@@ -491,6 +580,7 @@ pub fn summary(
         "export": sim.export,
         "melted": sim.melted,
         "merges": sim.merges,
+        "created": sim.created,
         "ice_volume_start_m3": volume_start,
         "ice_volume_end_m3": sim.cells.volume(),
         "wall_seconds": wall_s,
@@ -619,5 +709,63 @@ mod tests {
         // nothing more to remove
         sim.remove_ice_free();
         assert_eq!(sim.melted.cells, 2);
+    }
+
+    fn cleared_free_drift(month: &str) -> (Simulation, Vec<[f64; 2]>) {
+        let cfg = crate::scenario::load(
+            "free-drift",
+            &[
+                "thermo.sources=\"growth-table\"".into(),
+                format!("time.start=\"2001-{month}-01\""),
+                format!("time.end=\"2001-{month}-05\""),
+            ],
+        )
+        .unwrap();
+        let mut sim = Simulation::new(cfg).unwrap();
+        for i in 0..sim.cells.len() {
+            sim.cells.u[i] = 0.1;
+            sim.cells.v[i] = -0.02;
+        }
+        // clear a 3 × 3 block in the middle of the 30 × 30 lattice
+        let (cx, cy) = (sim.cells.x[15 * 30 + 15], sim.cells.y[15 * 30 + 15]);
+        let dx = sim.cfg.grid.dx_m;
+        let hole = |x: f64, y: f64| (x - cx).abs() < 1.5 * dx && (y - cy).abs() < 1.5 * dx;
+        let c = &sim.cells;
+        let cleared: Vec<[f64; 2]> = (0..c.len())
+            .filter(|&i| hole(c.x[i], c.y[i]))
+            .map(|i| [c.x[i], c.y[i]])
+            .collect();
+        let keep: Vec<bool> = (0..c.len()).map(|i| !hole(c.x[i], c.y[i])).collect();
+        sim.drop_cells(&keep);
+        (sim, cleared)
+    }
+
+    /// SPEC §9: new cells appear at the lattice sites of a cleared region when open water
+    /// freezes (January), with h = 0.1 m, A = 1 and the velocity of the ice around them; none
+    /// appear in July, when open water melts.
+    #[test]
+    fn new_cells_form_in_a_cleared_region_when_open_water_freezes() {
+        let (mut sim, cleared) = cleared_free_drift("01");
+        assert_eq!(cleared.len(), 9);
+        let n = sim.cells.len();
+        let v0 = sim.cells.volume();
+        sim.create_cells();
+        assert_eq!(sim.cells.len(), n + 9);
+        assert_eq!(sim.created.cells, 9);
+        for k in n..n + 9 {
+            let p = [sim.cells.x[k], sim.cells.y[k]];
+            assert!(cleared.contains(&p), "new cell at {p:?}");
+            assert_eq!((sim.cells.h[k], sim.cells.conc[k]), (0.1, 1.0));
+            assert!((sim.cells.u[k] - 0.1).abs() < 1e-12 && (sim.cells.v[k] + 0.02).abs() < 1e-12);
+            assert_eq!(sim.cells.id[k], 900 + (k - n) as u64, "fresh ids");
+        }
+        let added = sim.cells.volume() - v0;
+        assert!((added - sim.created.volume_m3).abs() < 1e-6 * added);
+        // the sites are now occupied: nothing more forms
+        sim.create_cells();
+        assert_eq!(sim.created.cells, 9);
+        let (mut summer, _) = cleared_free_drift("07");
+        summer.create_cells();
+        assert_eq!(summer.created.cells, 0);
     }
 }

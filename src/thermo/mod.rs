@@ -181,6 +181,9 @@ impl Thermodynamics for Hibler {
     fn name(&self) -> &'static str {
         "growth-table"
     }
+    fn open_water_growth(&self, t: f64) -> Option<f64> {
+        Some(self.rate(0.0, t))
+    }
 }
 
 /// The thermodynamics a configuration asks for.
@@ -203,6 +206,11 @@ pub trait Thermodynamics: Sync + Send {
     fn sources(&self, t: f64, h: f64, a: f64) -> (f64, f64);
     /// Short name for logs and metadata.
     fn name(&self) -> &'static str;
+    /// The open-water growth rate f(0) at `t`, m/s, when the law has one (new cells form where
+    /// it is positive).
+    fn open_water_growth(&self, _t: f64) -> Option<f64> {
+        None
+    }
 }
 
 /// No growth or melt: h and A change only by divergence.
