@@ -787,6 +787,23 @@ pub struct CellsConfig {
     pub h_new_m: f64,
     /// Compactness of a new cell **[DEC]** 1 (option h_new/h_lead = 0.2).
     pub a_new: f64,
+    /// How cell areas are kept (SPEC §8.5).
+    pub areas: AreaUpdate,
+}
+
+/// How cell areas are kept (SPEC §8.5).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum AreaUpdate {
+    /// By the divergence alone, da/dt = aD (the default until the Voronoi reset is measured).
+    #[default]
+    Divergence,
+    /// Reset every full step to the Voronoi polygon of each cell among all generators (cells
+    /// and coastal points), clipped to the domain and capped at 2Δx²; h and A are kept (the
+    /// paper's literal reading).
+    Voronoi,
+    /// The Voronoi reset, with h and A rescaled so a·h and a·A are kept.
+    VoronoiConserving,
 }
 
 impl Default for CellsConfig {
@@ -800,6 +817,7 @@ impl Default for CellsConfig {
             create_distance_m: None,
             h_new_m: 0.1,
             a_new: 1.0,
+            areas: AreaUpdate::default(),
         }
     }
 }

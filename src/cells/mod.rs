@@ -2,6 +2,8 @@
 //! structure-of-arrays, and the bookkeeping of the cell lifecycle (creation ids; removal, merging
 //! and creation rules arrive with the thermodynamics).
 
+pub mod voronoi;
+
 /// All moving ice cells.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Cells {

@@ -259,6 +259,7 @@ impl Simulation {
         self.remove_ice_free();
         self.merge_close();
         self.create_cells();
+        self.reset_areas();
         self.steps.push(FullStepInfo {
             t_end: self.t,
             accepted: step_stats.accepted,
@@ -422,6 +423,41 @@ impl Simulation {
             self.created.volume_m3 += dx * dx * h;
         }
         self.rebuild_neighbours();
+    }
+
+    /// Voronoi areas of all generators, the cells then the coastal points (SPEC §8.5): each
+    /// polygon clipped to the domain polygon and capped at 2Δx².
+    pub fn voronoi_areas(&self) -> Vec<f64> {
+        let b = &self.dynamics.basin;
+        let mut pts: Vec<[f64; 2]> = (0..self.cells.len())
+            .map(|i| [self.cells.x[i], self.cells.y[i]])
+            .collect();
+        pts.extend((0..b.n_coast()).map(|k| [b.coast_x[k], b.coast_y[k]]));
+        let dx = self.cfg.grid.dx_m;
+        crate::cells::voronoi::voronoi_areas(&pts, &b.polygon, 2.0 * dx * dx)
+    }
+
+    /// Reset the cell areas to their Voronoi areas when `cells.areas` asks for it, rescaling h
+    /// and A for `voronoi-conserving`.
+    pub fn reset_areas(&mut self) {
+        use crate::config::AreaUpdate;
+        let mode = self.cfg.cells.areas;
+        if mode == AreaUpdate::Divergence || self.cells.is_empty() {
+            return;
+        }
+        let areas = self.voronoi_areas();
+        let c = &mut self.cells;
+        for (i, &a) in areas.iter().take(c.len()).enumerate() {
+            if a <= 0.0 {
+                continue;
+            }
+            if mode == AreaUpdate::VoronoiConserving {
+                let r = c.area[i] / a;
+                c.h[i] *= r;
+                c.conc[i] = (c.conc[i] * r).min(1.0);
+            }
+            c.area[i] = a;
+        }
     }
 
     /// Drop the cells with `keep[i]` false and rebuild the neighbour lists.
@@ -709,6 +745,69 @@ mod tests {
         // nothing more to remove
         sim.remove_ice_free();
         assert_eq!(sim.melted.cells, 2);
+    }
+
+    /// SPEC §8.5 on the Hunke box: interior cells of the regular lattice have Δx², and the
+    /// polygons of cells and coastal points tile the closed box exactly.
+    #[test]
+    fn voronoi_areas_are_the_lattice_spacing_and_tile_the_box() {
+        let cfg = crate::scenario::load("box", &[]).unwrap();
+        let sim = Simulation::new(cfg).unwrap();
+        let a = sim.voronoi_areas();
+        let n = sim.cells.len();
+        let dx = sim.cfg.grid.dx_m;
+        let d = &sim.cfg.domain;
+        let (w, h) = (d.xmax_m - d.xmin_m, d.ymax_m - d.ymin_m);
+        let sum: f64 = a.iter().sum();
+        assert!(
+            (sum / (w * h) - 1.0).abs() < 1e-9,
+            "sum {sum} against {}",
+            w * h
+        );
+        let mut interior = 0;
+        for (i, area) in a.iter().enumerate().take(n) {
+            let (x, y) = (sim.cells.x[i], sim.cells.y[i]);
+            if x > d.xmin_m + 2.0 * dx
+                && x < d.xmax_m - 2.0 * dx
+                && y > d.ymin_m + 2.0 * dx
+                && y < d.ymax_m - 2.0 * dx
+            {
+                assert!((area / (dx * dx) - 1.0).abs() < 1e-9, "cell {i}: {area}");
+                interior += 1;
+            }
+        }
+        assert!(interior > 500);
+    }
+
+    /// The conserving reset keeps volume and ice area while it moves area between cells.
+    #[test]
+    fn the_conserving_voronoi_reset_keeps_volume() {
+        let cfg =
+            crate::scenario::load("box", &["cells.areas=\"voronoi-conserving\"".into()]).unwrap();
+        let mut sim = Simulation::new(cfg).unwrap();
+        // perturb the lattice so the polygons differ from the initial areas
+        for i in 0..sim.cells.len() {
+            sim.cells.x[i] += 7e3 * ((i * 7919) % 13) as f64 / 13.0 - 3.5e3;
+            // next to the walls the coastal points' polygons take up to 44 % of a cell's area:
+            // (more with the perturbation): A ≤ 0.4 stays below 1 after rescaling, so no ice area
+            // is ridged away
+            sim.cells.conc[i] = sim.cells.conc[i].min(0.4);
+        }
+        let (v0, i0) = (sim.cells.volume(), sim.cells.ice_area());
+        sim.reset_areas();
+        assert!((sim.cells.volume() / v0 - 1.0).abs() < 1e-12);
+        assert!(
+            (sim.cells.ice_area() / i0 - 1.0).abs() < 1e-12,
+            "{} {}",
+            sim.cells.ice_area(),
+            i0
+        );
+        assert!(
+            sim.cells
+                .area
+                .iter()
+                .any(|&a| (a / 1.6e9 - 1.0).abs() > 1e-3)
+        );
     }
 
     fn cleared_free_drift(month: &str) -> (Simulation, Vec<[f64; 2]>) {
