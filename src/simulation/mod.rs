@@ -23,7 +23,7 @@ use crate::scenario;
 use crate::sph::{Gaussian, Include, NeighbourLists, Points, interpolate};
 
 /// Sub-step counts of one full step.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct FullStepInfo {
     /// Time at the end of the full step, s since start.
     pub t_end: f64,
@@ -33,6 +33,9 @@ pub struct FullStepInfo {
     pub rejected: u64,
     /// Cells at the end of the full step, after smoothing and export.
     pub cells: usize,
+    /// Cumulative export through each open boundary at the end of the step: (ice area m²,
+    /// volume m³), in the order of `Simulation::export`.
+    pub export: Vec<(f64, f64)>,
 }
 
 /// Ice that left the domain through one open boundary.
@@ -265,6 +268,11 @@ impl Simulation {
             accepted: step_stats.accepted,
             rejected: step_stats.rejected,
             cells: self.cells.len(),
+            export: self
+                .export
+                .iter()
+                .map(|e| (e.ice_area_m2, e.volume_m3))
+                .collect(),
         });
         Ok(())
     }
@@ -581,6 +589,31 @@ impl Callback for TrajectoryOutput {
     }
 }
 
+/// Cumulative export through each open boundary after every full step: day, then per
+/// boundary the ice area (km²) and volume (km³).
+fn export_series(sim: &Simulation) -> serde_json::Value {
+    let mut per = serde_json::Map::new();
+    for (k, e) in sim.export.iter().enumerate() {
+        let get = |f: fn(&(f64, f64)) -> f64| -> Vec<f64> {
+            sim.steps
+                .iter()
+                .map(|s| s.export.get(k).map_or(0.0, f))
+                .collect()
+        };
+        per.insert(
+            e.name.clone(),
+            json!({
+                "ice_area_km2": get(|p| p.0 / 1e6),
+                "volume_km3": get(|p| p.1 / 1e9),
+            }),
+        );
+    }
+    json!({
+        "day": sim.steps.iter().map(|s| s.t_end / crate::config::DAY_S).collect::<Vec<_>>(),
+        "boundaries": per,
+    })
+}
+
 /// Summary of a finished run (the content of `run.json`).
 pub fn summary(
     sim: &Simulation,
@@ -607,6 +640,7 @@ pub fn summary(
         "accepted_substeps_per_full_step": per_stats,
         "cells_start": cells_start,
         "cells_end": sim.cells.len(),
+        "export_series": export_series(sim),
         "cell_count": {
             "day": sim.steps.iter().map(|s| s.t_end / crate::config::DAY_S).collect::<Vec<_>>(),
             "cells": sim.steps.iter().map(|s| s.cells).collect::<Vec<_>>(),
