@@ -294,6 +294,21 @@ fn secs_of(traj: &crate::io::trajectories::Trajectories, when: Option<&str>) -> 
     }
 }
 
+/// The output time nearest `when` (default the first).
+fn nearest_output(
+    traj: &crate::io::trajectories::Trajectories,
+    when: Option<&str>,
+) -> Result<usize> {
+    let t = secs_of(traj, when)?;
+    (0..traj.times_s.len())
+        .min_by(|&a, &b| {
+            (traj.times_s[a] - t)
+                .abs()
+                .total_cmp(&(traj.times_s[b] - t).abs())
+        })
+        .ok_or_else(|| anyhow::anyhow!("the run has no output times"))
+}
+
 /// `sphice plot trajectories`: every cell's track from `from` (default the start) over `days`,
 /// with the period's mean velocity on a 150-km grid as arrows when `grid_mean` (Fig. 5).
 pub fn plot_trajectories(
@@ -434,14 +449,7 @@ pub fn plot_field(
 ) -> Result<()> {
     use anyhow::bail;
     let (cfg, traj, geo) = load_run(dir)?;
-    let t = secs_of(&traj, time)?;
-    let k = (0..traj.times_s.len())
-        .min_by(|&a, &b| {
-            (traj.times_s[a] - t)
-                .abs()
-                .total_cmp(&(traj.times_s[b] - t).abs())
-        })
-        .ok_or_else(|| anyhow::anyhow!("the run has no output times"))?;
+    let k = nearest_output(&traj, time)?;
     let basin = crate::scenario::basin(&cfg)?;
     let g = crate::grid::grid_run(&cfg, &basin, &traj, spacing, None, &[k])?;
     let (values, label): (Vec<f64>, &str) = match var {
@@ -540,15 +548,7 @@ impl Figure for OriginMap<'_> {
                 .label(format!("{name} ({count})"))
                 .legend(move |(x, y)| Circle::new((x + 8, y), 5, c.filled()));
         }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font((FONT, 14))
-            .position(SeriesLabelPosition::UpperRight)
-            .draw()
-            .map_err(draw_err)?;
-        Ok(())
+        super::draw_legend(&mut chart)
     }
 }
 
@@ -624,14 +624,7 @@ pub fn plot_origins(
             dir.display()
         );
     }
-    let t = secs_of(&traj, time)?;
-    let k = (0..traj.times_s.len())
-        .min_by(|&a, &b| {
-            (traj.times_s[a] - t)
-                .abs()
-                .total_cmp(&(traj.times_s[b] - t).abs())
-        })
-        .ok_or_else(|| anyhow::anyhow!("the run has no output times"))?;
+    let k = nearest_output(&traj, time)?;
     let (mut xy, mut dominant) = (vec![], vec![]);
     for r in 0..traj.ids.len() {
         let i = traj.at(r, k);

@@ -289,6 +289,18 @@ pub fn draw_geography<DB: DrawingBackend>(
     Ok(())
 }
 
+/// The series legend of a map, upper right, on a faint white box.
+pub fn draw_legend<'a, DB: DrawingBackend + 'a>(chart: &mut MapChart<'a, DB>) -> Result<()> {
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font((FONT, 14))
+        .position(SeriesLabelPosition::UpperRight)
+        .draw()
+        .map_err(draw_err)
+}
+
 /// A figure that can be drawn on any plotters back end.
 pub trait Figure {
     /// Draws the whole figure on `root` (already sized; not yet filled).

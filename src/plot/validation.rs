@@ -237,15 +237,7 @@ impl Figure for BuoyMap<'_> {
                 .label(MONTHS[month])
                 .legend(move |(x, y)| Circle::new((x + 8, y), 4, c.filled()));
         }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font((FONT, 14))
-            .position(SeriesLabelPosition::UpperRight)
-            .draw()
-            .map_err(draw_err)?;
-        Ok(())
+        super::draw_legend(&mut chart)
     }
 }
 

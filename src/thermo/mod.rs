@@ -301,6 +301,19 @@ mod tests {
         GrowthTable::parse(BUILTIN_GROWTH_TABLE, "builtin").unwrap()
     }
 
+    /// Hibler sources on the placeholder table, from 1 January 2001, monthly steps.
+    fn hibler() -> Hibler {
+        Hibler {
+            table: table(),
+            h_lead: 0.5,
+            start: chrono::NaiveDate::from_ymd_opt(2001, 1, 1)
+                .unwrap()
+                .and_hms_opt(0, 0, 0)
+                .unwrap(),
+            months: MonthInterpolation::Step,
+        }
+    }
+
     #[test]
     fn the_placeholder_table_reads_as_spec_6_2() {
         let t = table();
@@ -337,16 +350,7 @@ mod tests {
     /// last year, and the last A. With `hold_compact`, A stays 1 and dh/dt = f(h, month);
     /// otherwise the full Hibler sources act on A too.
     fn column(hold_compact: bool) -> (f64, f64, f64, f64) {
-        let start = chrono::NaiveDate::from_ymd_opt(2001, 1, 1)
-            .unwrap()
-            .and_hms_opt(0, 0, 0)
-            .unwrap();
-        let th = Hibler {
-            table: table(),
-            h_lead: 0.5,
-            start,
-            months: MonthInterpolation::Step,
-        };
+        let th = hibler();
         let (mut h, mut a, mut area) = (0.5, 1.0, 1e10);
         let dt = 21600.0;
         let steps = (40.0 * 365.0 * 86400.0 / dt) as usize;
@@ -389,16 +393,7 @@ mod tests {
 
     #[test]
     fn open_water_freezes_and_closes_leads() {
-        let start = chrono::NaiveDate::from_ymd_opt(2001, 1, 1)
-            .unwrap()
-            .and_hms_opt(0, 0, 0)
-            .unwrap();
-        let th = Hibler {
-            table: table(),
-            h_lead: 0.5,
-            start,
-            months: MonthInterpolation::Step,
-        };
+        let th = hibler();
         // January, half open water: S_h = f(h/A)A + f(0)(1 − A); S_A = f(0)(1 − A)/h_lead
         let (sh, sa) = th.sources(0.0, 0.5, 0.5);
         let f0 = th.rate(0.0, 0.0);
