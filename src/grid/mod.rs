@@ -236,6 +236,11 @@ pub fn grid_run(
         values: Default::default(),
         length_m: length,
     };
+    let total = n_nodes * times.len();
+    out.mask.reserve_exact(total);
+    for v in out.values.iter_mut() {
+        v.reserve_exact(total);
+    }
     for &k in times {
         ensure!(
             k < traj.times_s.len(),
