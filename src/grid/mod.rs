@@ -11,7 +11,7 @@ use std::path::Path;
 
 use anyhow::{Context, Result, anyhow, ensure};
 use kiddo::{ImmutableKdTree, SquaredEuclidean};
-use netcdf3::{DataSet, FileWriter, Version};
+use netcdf3::{DataSet, Version};
 use rayon::prelude::*;
 
 use crate::config::{Config, KernelKind, format_time};
@@ -423,14 +423,11 @@ pub fn write_grid_nc(path: &Path, g: &GridFields, proj: &Projection, title: &str
         }
     }
     write_atomic_with(path, |tmp| {
-        let mut w = FileWriter::open(tmp).map_err(nc_err)?;
-        match w.set_def(&ds, Version::Classic, 0) {
-            Ok(()) => {}
-            Err(_) => {
-                drop(w);
-                w = FileWriter::open(tmp).map_err(nc_err)?;
-                w.set_def(&ds, Version::Offset64Bit, 0).map_err(nc_err)?;
-            }
+        let (mut w, mut buf) = crate::io::netcdf3_writer(tmp)?;
+        if w.set_def(&ds, Version::Classic, 0).is_err() {
+            drop(w);
+            (w, buf) = crate::io::netcdf3_writer(tmp)?;
+            w.set_def(&ds, Version::Offset64Bit, 0).map_err(nc_err)?;
         }
         w.write_var_f64("time", &g.times_s).map_err(nc_err)?;
         w.write_var_f64("x", &xs).map_err(nc_err)?;
@@ -451,7 +448,7 @@ pub fn write_grid_nc(path: &Path, g: &GridFields, proj: &Projection, title: &str
                 .with_context(|| format!("writing `{name}`"))?;
         }
         w.close().map_err(nc_err)?;
-        Ok(())
+        buf.finish()
     })
 }
 

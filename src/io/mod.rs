@@ -88,6 +88,63 @@ pub fn write_atomic_with(path: &Path, f: impl FnOnce(&Path) -> Result<()>) -> Re
     }
 }
 
+/// A buffered file shared between a `netcdf3::FileWriter` (which writes value by value, one
+/// system call each when unbuffered) and its owner, who flushes it and sees the error.
+#[derive(Clone)]
+pub struct SharedBuf(std::sync::Arc<std::sync::Mutex<std::io::BufWriter<File>>>);
+
+impl SharedBuf {
+    /// Create (truncate) `path` with a 1 MiB buffer.
+    pub fn create(path: &Path) -> Result<SharedBuf> {
+        let f = File::create(path).with_context(|| format!("cannot create {}", path.display()))?;
+        Ok(SharedBuf(std::sync::Arc::new(std::sync::Mutex::new(
+            std::io::BufWriter::with_capacity(1 << 20, f),
+        ))))
+    }
+
+    /// Flush the buffer, reporting any write error.
+    pub fn finish(&self) -> Result<()> {
+        self.0
+            .lock()
+            .map_err(|_| anyhow!("output buffer poisoned"))?
+            .flush()
+            .context("cannot flush the output file")
+    }
+}
+
+impl Write for SharedBuf {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        self.0
+            .lock()
+            .map_err(|_| std::io::Error::other("output buffer poisoned"))?
+            .write(buf)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.0
+            .lock()
+            .map_err(|_| std::io::Error::other("output buffer poisoned"))?
+            .flush()
+    }
+}
+
+impl std::io::Seek for SharedBuf {
+    fn seek(&mut self, pos: std::io::SeekFrom) -> std::io::Result<u64> {
+        self.0
+            .lock()
+            .map_err(|_| std::io::Error::other("output buffer poisoned"))?
+            .seek(pos)
+    }
+}
+
+/// A NetCDF-3 writer on a buffered `path`, and the buffer to [`SharedBuf::finish`] after
+/// `close`.
+pub fn netcdf3_writer<'a>(path: &Path) -> Result<(netcdf3::FileWriter<'a>, SharedBuf)> {
+    let buf = SharedBuf::create(path)?;
+    let w = netcdf3::FileWriter::open_seek_write(&path.to_string_lossy(), Box::new(buf.clone()))
+        .map_err(|e| anyhow!("cannot open {} for NetCDF writing: {e:?}", path.display()))?;
+    Ok((w, buf))
+}
+
 /// Writes `value` as pretty-printed JSON (with a trailing newline) to `path`,
 /// atomically (see [`write_atomic`]).
 pub fn write_json(path: &Path, value: &serde_json::Value) -> Result<()> {

@@ -10,7 +10,7 @@ use std::collections::{HashMap, HashSet};
 use std::path::Path;
 
 use anyhow::{Context, Result, anyhow, bail, ensure};
-use netcdf3::{DataSet, FileWriter, InvalidDataSet, NC_FILL_F64, Version, WriteError};
+use netcdf3::{DataSet, InvalidDataSet, NC_FILL_F64, Version, WriteError};
 
 use super::write_atomic_with;
 
@@ -335,12 +335,12 @@ impl TrajectoryWriter {
 
         let origins = self.origin_columns(&ids, &row, n_time)?;
         write_atomic_with(path, |tmp| {
-            let mut writer = FileWriter::open(tmp).map_err(nc_err)?;
+            let (mut writer, mut buf) = super::netcdf3_writer(tmp)?;
             match writer.set_def(&ds, Version::Classic, 0) {
                 Ok(()) => {}
                 Err(WriteError::ClassicVersionNotPossible) => {
                     drop(writer);
-                    writer = FileWriter::open(tmp).map_err(nc_err)?;
+                    (writer, buf) = super::netcdf3_writer(tmp)?;
                     writer
                         .set_def(&ds, Version::Offset64Bit, 0)
                         .map_err(nc_err)?;
@@ -375,7 +375,7 @@ impl TrajectoryWriter {
                     .with_context(|| format!("writing variable `{}`", spec.name))?;
             }
             writer.close().map_err(nc_err)?;
-            Ok(())
+            buf.finish()
         })
     }
 
