@@ -845,6 +845,10 @@ pub enum ThermoSources {
     None,
     /// Hibler (1979) sources from the growth-rate table `growth_table` (the paper's choice).
     GrowthTable,
+    /// Hibler sources from a zero-layer conduction law driven by the buoys' 2-m air
+    /// temperature (`iTa_2m` of `forcing.buoys`, analysed every 12 h), with SPEC §6.2's
+    /// constants and monthly melt.
+    AirTemperature,
 }
 
 /// How the monthly growth table is read between months.

@@ -582,7 +582,9 @@ impl OdeSystem for CellSystem<'_> {
             .collect();
         let c = &mut *self.cells;
         for (i, &d) in div.iter().enumerate() {
-            let s = dynamics.thermo.sources(t + dt, c.h[i], c.conc[i]);
+            let s = dynamics
+                .thermo
+                .sources(t + dt, c.x[i], c.y[i], c.h[i], c.conc[i]);
             advance_ice(
                 &mut c.h[i],
                 &mut c.conc[i],

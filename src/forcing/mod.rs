@@ -169,6 +169,29 @@ pub fn slp_grid(cfg: &Config, spacing: f64) -> slp::GridSpec {
     }
 }
 
+/// The 2-m air temperature (°C, first component) for the air-temperature thermodynamics: the
+/// buoys' `iTa_2m` in `forcing.buoys`, analysed every 12 h on a 100-km grid.
+pub fn air_temperature(cfg: &Config) -> Result<Box<dyn VectorField>> {
+    let records = load_buoys(&cfg.forcing.buoys)?;
+    let analysis = slp::SlpAnalysis {
+        source: slp::PressureSource::Reanalysis,
+        smoothing: 1e-3,
+        min_buoys: 10,
+        max_gap_s: 1.5 * DAY_S,
+        rho_air: cfg.physics.rho_air,
+    };
+    let f = slp::air_temperature_from_buoys(
+        &records,
+        &Projection::from_config(cfg),
+        cfg.start(),
+        cfg.duration_s(),
+        slp_grid(cfg, 100e3),
+        &analysis,
+    )
+    .with_context(|| format!("air temperature from the buoys in {}", cfg.forcing.buoys))?;
+    Ok(Box::new(f))
+}
+
 /// Build the field a configuration section asks for.
 pub fn from_config(
     cfg: &Config,

@@ -242,6 +242,63 @@ pub fn geostrophic_from_buoys(
     grid: GridSpec,
     a: &SlpAnalysis,
 ) -> Result<GriddedField> {
+    let source = a.source;
+    analysed_from_buoys(
+        records,
+        proj,
+        start,
+        duration_s,
+        grid,
+        a,
+        "buoy pressures",
+        |r| {
+            let hpa = match source {
+                PressureSource::Reanalysis => Some(r.ibp),
+                PressureSource::Barometer => r.bp,
+            }?;
+            Some(100.0 * hpa)
+        },
+        |p| geostrophic(p, &grid, proj, a.rho_air),
+    )
+}
+
+/// The 2-m air temperature (°C, first component) from the buoys' `iTa_2m`, analysed by the
+/// thin-plate spline every 12 h like the pressure.
+pub fn air_temperature_from_buoys(
+    records: &[BuoyRecord],
+    proj: &Projection,
+    start: NaiveDateTime,
+    duration_s: f64,
+    grid: GridSpec,
+    a: &SlpAnalysis,
+) -> Result<GriddedField> {
+    analysed_from_buoys(
+        records,
+        proj,
+        start,
+        duration_s,
+        grid,
+        a,
+        "buoy air temperatures",
+        |r| r.ita_2m,
+        |t| t.iter().map(|&v| [v, 0.0]).collect(),
+    )
+}
+
+/// A field from a thin-plate analysis of `value` of the buoy records at each record time,
+/// turned into node vectors by `post`; checked to cover the run without long gaps.
+#[allow(clippy::too_many_arguments)]
+fn analysed_from_buoys(
+    records: &[BuoyRecord],
+    proj: &Projection,
+    start: NaiveDateTime,
+    duration_s: f64,
+    grid: GridSpec,
+    a: &SlpAnalysis,
+    what: &str,
+    value: impl Fn(&BuoyRecord) -> Option<f64>,
+    post: impl Fn(&[f64]) -> Vec<[f64; 2]>,
+) -> Result<GriddedField> {
     let mut times: Vec<NaiveDateTime> = records.iter().map(|r| r.time).collect();
     times.sort_unstable();
     times.dedup();
@@ -260,12 +317,9 @@ pub fn geostrophic_from_buoys(
             .iter()
             .filter(|r| r.time == t)
             .filter_map(|r| {
-                let hpa = match a.source {
-                    PressureSource::Reanalysis => Some(r.ibp),
-                    PressureSource::Barometer => r.bp,
-                }?;
+                let v = value(r)?;
                 let (x, y) = proj.to_xy(r.lat, r.lon);
-                Some(([x, y], 100.0 * hpa))
+                Some(([x, y], v))
             })
             .collect();
         if samples.len() < a.min_buoys {
@@ -273,14 +327,14 @@ pub fn geostrophic_from_buoys(
         }
         let p = analyse_pressure(&samples, &grid, a.smoothing)?;
         field.times.push(s);
-        field.data.extend(geostrophic(&p, &grid, proj, a.rho_air));
+        field.data.extend(post(&p));
     }
     let first = field.times.first().copied();
     let last = field.times.last().copied();
     match (first, last) {
         (Some(f), Some(l)) if f <= 0.0 && l >= duration_s && field.times.len() >= 2 => {}
         _ => bail!(
-            "the buoy pressures cover {} of the run ({} to {} s after the start, with at least {} buoys per analysis); the run needs 0 to {duration_s} s",
+            "the {what} cover {} of the run ({} to {} s after the start, with at least {} buoys per analysis); the run needs 0 to {duration_s} s",
             if first.is_some() { "only part" } else { "none" },
             first.unwrap_or(f64::NAN),
             last.unwrap_or(f64::NAN),
@@ -290,7 +344,7 @@ pub fn geostrophic_from_buoys(
     for w in field.times.windows(2) {
         if w[1] - w[0] > a.max_gap_s {
             bail!(
-                "the buoy pressure analyses have a gap of {:.1} h between {} s and {} s after the start (at most {:.1} h allowed)",
+                "the analyses of the {what} have a gap of {:.1} h between {} s and {} s after the start (at most {:.1} h allowed)",
                 (w[1] - w[0]) / 3600.0,
                 w[0],
                 w[1],

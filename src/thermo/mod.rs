@@ -165,24 +165,99 @@ fn days_in_month(y: i32, m: u32) -> u32 {
     (next - first).num_days() as u32
 }
 
+/// Hibler's eqs 12–13 for a growth rate f(h_ice): (S_h, S_A).
+pub fn hibler_sources(f: impl Fn(f64) -> f64, h: f64, a: f64, h_lead: f64) -> (f64, f64) {
+    let a_eff = a.max(1e-3);
+    let f0 = f(0.0);
+    let s_h = f(h / a_eff) * a + f0 * (1.0 - a);
+    let grow = (f0 * (1.0 - a) / h_lead).max(0.0);
+    let melt = if h > 0.0 {
+        (a * s_h / (2.0 * h)).min(0.0)
+    } else {
+        0.0
+    };
+    (s_h, grow + melt)
+}
+
 impl Thermodynamics for Hibler {
-    fn sources(&self, t: f64, h: f64, a: f64) -> (f64, f64) {
-        let a_eff = a.max(1e-3);
-        let f0 = self.rate(0.0, t);
-        let s_h = self.rate(h / a_eff, t) * a + f0 * (1.0 - a);
-        let grow = (f0 * (1.0 - a) / self.h_lead).max(0.0);
-        let melt = if h > 0.0 {
-            (a * s_h / (2.0 * h)).min(0.0)
-        } else {
-            0.0
-        };
-        (s_h, grow + melt)
+    fn sources(&self, t: f64, _x: f64, _y: f64, h: f64, a: f64) -> (f64, f64) {
+        hibler_sources(|hh| self.rate(hh, t), h, a, self.h_lead)
     }
     fn name(&self) -> &'static str {
         "growth-table"
     }
     fn open_water_growth(&self, t: f64) -> Option<f64> {
         Some(self.rate(0.0, t))
+    }
+}
+
+/// The zero-layer (Semtner 1976 type) growth law driven by the air temperature, the paper's
+/// stated next step: f(h) = [k (T_f − T_a)⁺/(h + k/C_a) − F_w]/(ρ_i L_f) − M(month), with the
+/// constants and the monthly melt M of SPEC §6.2 (so a uniform T_a equal to SPEC's monthly
+/// surface temperature reproduces the placeholder table). T_a comes from a field, e.g. the
+/// buoys' `iTa_2m` analysed every 12 h. Sources then follow Hibler's eqs 12–13.
+pub struct AirTemperature {
+    /// Air temperature, °C, as the first component of a field of (t, x, y).
+    pub air: Box<dyn crate::forcing::VectorField>,
+    /// h_lead, m.
+    pub h_lead: f64,
+    /// Run start.
+    pub start: NaiveDateTime,
+}
+
+/// Constants of the zero-layer law (SPEC §6.2).
+pub mod zero_layer {
+    /// ρ_i L_f, J/m³.
+    pub const RHO_LF: f64 = 910.0 * 3.34e5;
+    /// Effective conductivity of ice and snow, W/(m K).
+    pub const K_EFF: f64 = 1.3;
+    /// Surface exchange coefficient, W/(m² K).
+    pub const C_A: f64 = 15.0;
+    /// Freezing temperature of sea water, °C.
+    pub const T_F: f64 = -1.8;
+    /// Ocean heat flux, W/m².
+    pub const F_W: f64 = 2.0;
+    /// Melt of ice (h > 0) by month, cm/day.
+    pub const MELT_ICE: [f64; 12] = [
+        0.0, 0.0, 0.0, 0.0, 0.05, 0.35, 0.7, 0.35, 0.05, 0.0, 0.0, 0.0,
+    ];
+    /// Melt of open water (h = 0) by month, cm/day.
+    pub const MELT_WATER: [f64; 12] = [0.0, 0.0, 0.0, 0.0, 1.0, 4.0, 4.0, 2.0, 0.5, 0.0, 0.0, 0.0];
+}
+
+/// The zero-layer growth rate of ice `h` thick under air temperature `t_air` (°C) in month
+/// `m` (0–11), m/s.
+pub fn zero_layer_rate(h: f64, t_air: f64, m: usize) -> f64 {
+    use zero_layer::*;
+    let conduction = K_EFF * (T_F - t_air).max(0.0) / (h.max(0.0) + K_EFF / C_A);
+    let melt = if h > 0.0 { MELT_ICE[m] } else { MELT_WATER[m] };
+    (conduction - F_W) / RHO_LF - melt / 100.0 / 86400.0
+}
+
+impl Thermodynamics for AirTemperature {
+    fn sources(&self, t: f64, x: f64, y: f64, h: f64, a: f64) -> (f64, f64) {
+        let t_air = self.air.at(t, x, y)[0];
+        let m =
+            (self.start + chrono::Duration::milliseconds((t * 1000.0) as i64)).month0() as usize;
+        hibler_sources(|hh| zero_layer_rate(hh, t_air, m), h, a, self.h_lead)
+    }
+    fn name(&self) -> &'static str {
+        "air-temperature"
+    }
+    fn open_water_growth(&self, t: f64) -> Option<f64> {
+        // freezing somewhere: judged at the field's cold pole would need positions; use the
+        // basin mean over a coarse sample of the field instead
+        let m =
+            (self.start + chrono::Duration::milliseconds((t * 1000.0) as i64)).month0() as usize;
+        let mut sum = 0.0;
+        let mut n = 0;
+        for i in -3..=3 {
+            for j in -3..=3 {
+                sum += self.air.at(t, i as f64 * 500e3, j as f64 * 500e3)[0];
+                n += 1;
+            }
+        }
+        Some(zero_layer_rate(0.0, sum / n as f64, m))
     }
 }
 
@@ -197,13 +272,20 @@ pub fn from_config(cfg: &Config) -> Result<Box<dyn Thermodynamics>> {
             start: cfg.start(),
             months: cfg.thermo.month_interpolation,
         }),
+        ThermoSources::AirTemperature => Box::new(AirTemperature {
+            air: crate::forcing::air_temperature(cfg)
+                .context("the air temperature of `thermo.sources = \"air-temperature\"`")?,
+            h_lead: cfg.thermo.h_lead_m,
+            start: cfg.start(),
+        }),
     })
 }
 
 /// Thermodynamic source terms S_h (m/s) and S_A (1/s) of a cell.
 pub trait Thermodynamics: Sync + Send {
-    /// (S_h, S_A) at time `t` (s since start) for mean thickness `h` and compactness `a`.
-    fn sources(&self, t: f64, h: f64, a: f64) -> (f64, f64);
+    /// (S_h, S_A) at time `t` (s since start) and plane position (x, y) for mean thickness `h`
+    /// and compactness `a`.
+    fn sources(&self, t: f64, x: f64, y: f64, h: f64, a: f64) -> (f64, f64);
     /// Short name for logs and metadata.
     fn name(&self) -> &'static str;
     /// The open-water growth rate f(0) at `t`, m/s, when the law has one (new cells form where
@@ -218,7 +300,7 @@ pub trait Thermodynamics: Sync + Send {
 pub struct NoSources;
 
 impl Thermodynamics for NoSources {
-    fn sources(&self, _t: f64, _h: f64, _a: f64) -> (f64, f64) {
+    fn sources(&self, _t: f64, _x: f64, _y: f64, _h: f64, _a: f64) -> (f64, f64) {
         (0.0, 0.0)
     }
     fn name(&self) -> &'static str {
@@ -361,7 +443,7 @@ mod tests {
             let s = if hold_compact {
                 (th.rate(h, t), 0.0)
             } else {
-                th.sources(t, h, a)
+                th.sources(t, 0.0, 0.0, h, a)
             };
             advance_ice(&mut h, &mut a, &mut area, 0.0, dt, s, EXP);
             if k >= steps - per_year {
@@ -395,16 +477,59 @@ mod tests {
     fn open_water_freezes_and_closes_leads() {
         let th = hibler();
         // January, half open water: S_h = f(h/A)A + f(0)(1 − A); S_A = f(0)(1 − A)/h_lead
-        let (sh, sa) = th.sources(0.0, 0.5, 0.5);
+        let (sh, sa) = th.sources(0.0, 0.0, 0.0, 0.5, 0.5);
         let f0 = th.rate(0.0, 0.0);
         let f1 = th.rate(1.0, 0.0);
         assert!((sh - (0.5 * f1 + 0.5 * f0)).abs() < 1e-18);
         assert!((sa - f0 * 0.5 / 0.5).abs() < 1e-18);
         // July melt: S_A carries the melt term A S_h/(2h) < 0
         let july = 190.0 * 86400.0;
-        let (sh, sa) = th.sources(july, 1.0, 1.0);
+        let (sh, sa) = th.sources(july, 0.0, 0.0, 1.0, 1.0);
         assert!(sh < 0.0);
         assert!((sa - sh / 2.0).abs() < 1e-18);
+    }
+
+    /// The zero-layer law under SPEC's monthly surface temperatures is the placeholder table
+    /// (which SPEC computed from it): every node and month to the table's 0.01 cm/day.
+    #[test]
+    fn the_zero_layer_law_reproduces_the_placeholder_table() {
+        const T_S: [f64; 12] = [
+            -32.0, -33.0, -32.0, -24.0, -10.0, -1.8, -1.8, -1.8, -9.0, -20.0, -27.0, -30.0,
+        ];
+        let t = table();
+        for (k, &h) in t.h.iter().enumerate() {
+            for m in 0..12 {
+                let got = zero_layer_rate(h, T_S[m], m) * 100.0 * 86400.0;
+                let want = t.rate[k][m] * 100.0 * 86400.0;
+                assert!(
+                    (got - want).abs() < 0.006,
+                    "h {h} month {m}: {got} vs {want}"
+                );
+            }
+        }
+        // warmer air, slower growth
+        assert!(zero_layer_rate(1.0, -10.0, 0) < zero_layer_rate(1.0, -30.0, 0));
+    }
+
+    /// January air at SPEC's −32 °C gives the growth-table sources, through the same eqs 12–13.
+    #[test]
+    fn air_temperature_sources_match_the_table_in_a_uniform_field() {
+        let table_law = hibler();
+        let air = AirTemperature {
+            air: Box::new(crate::forcing::Uniform([-32.0, 0.0])),
+            h_lead: 0.5,
+            start: table_law.start,
+        };
+        // at the table's nodes of h/A (between them the table is linear, the law is not)
+        for (h, a) in [(2.0, 1.0), (0.35, 0.7), (0.05, 0.2)] {
+            let (sh, sa) = air.sources(86400.0, 1e5, -2e5, h, a);
+            let (th, ta) = table_law.sources(86400.0, 0.0, 0.0, h, a);
+            // the table is rounded to 0.01 cm/day
+            let tol = 0.03 / 100.0 / 86400.0;
+            assert!((sh - th).abs() < tol, "h {h} A {a}: S_h {sh} vs {th}");
+            assert!((sa - ta).abs() < tol / 0.5, "S_A {sa} vs {ta}");
+        }
+        assert!(air.open_water_growth(0.0).unwrap() > 0.0);
     }
 
     #[test]
