@@ -498,8 +498,8 @@ mod tests {
         ];
         let t = table();
         for (k, &h) in t.h.iter().enumerate() {
-            for m in 0..12 {
-                let got = zero_layer_rate(h, T_S[m], m) * 100.0 * 86400.0;
+            for (m, &ts) in T_S.iter().enumerate() {
+                let got = zero_layer_rate(h, ts, m) * 100.0 * 86400.0;
                 let want = t.rate[k][m] * 100.0 * 86400.0;
                 assert!(
                     (got - want).abs() < 0.006,
