@@ -552,6 +552,8 @@ pub struct CellSystem<'a> {
     pub scratch: Points,
     /// ∫u dt, ∫v dt per cell since the accumulators were last reset (for daily means), m.
     pub u_integral: &'a mut Vec<[f64; 2]>,
+    /// Volume added by the thermodynamic sources, Σ a·S_h·δt, and by the h ≥ 0 clip, m³.
+    pub volume_sources: &'a mut [f64; 2],
 }
 
 impl OdeSystem for CellSystem<'_> {
@@ -585,6 +587,11 @@ impl OdeSystem for CellSystem<'_> {
             let s = dynamics
                 .thermo
                 .sources(t + dt, c.x[i], c.y[i], c.h[i], c.conc[i]);
+            let g = match dynamics.divergence_update {
+                crate::config::DivergenceUpdate::Exponential => (-d * dt).exp(),
+                crate::config::DivergenceUpdate::Euler => 1.0 - d * dt,
+            };
+            let (h_unclipped, area_new) = (c.h[i] * g + s.0 * dt, c.area[i] * (d * dt).exp());
             advance_ice(
                 &mut c.h[i],
                 &mut c.conc[i],
@@ -594,6 +601,8 @@ impl OdeSystem for CellSystem<'_> {
                 s,
                 dynamics.divergence_update,
             );
+            self.volume_sources[0] += area_new * s.0 * dt;
+            self.volume_sources[1] += area_new * (c.h[i] - h_unclipped);
             if !(c.h[i].is_finite() && c.conc[i].is_finite() && c.area[i].is_finite()) {
                 return Err(format!(
                     "cell {} has non-finite ice state (h = {}, A = {}, area = {}) at t = {} s",

@@ -38,6 +38,32 @@ pub struct FullStepInfo {
     pub export: Vec<(f64, f64)>,
 }
 
+/// The ice volume budget of a run, m³: every change of Σ a·h by its process. The sources, the
+/// h ≥ 0 clip, export, melt removal and creation are counted where they happen; smoothing,
+/// merging and the area reset are measured as the change across their step.
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
+pub struct VolumeBudget {
+    /// Thermodynamic sources Σ a·S_h·δt.
+    pub sources_m3: f64,
+    /// Volume added by clipping h at 0 (melt beyond the ice there was).
+    pub clipping_m3: f64,
+    /// Change by the h smoothing (Shepard: not exactly conserving).
+    pub smoothing_m3: f64,
+    /// Export through open boundaries (negative).
+    pub export_m3: f64,
+    /// Ice-free cells removed (negative).
+    pub melted_m3: f64,
+    /// Change by merging (0 for the conserving rule).
+    pub merging_m3: f64,
+    /// New cells.
+    pub created_m3: f64,
+    /// Change by the Voronoi area reset (0 for the conserving reset).
+    pub area_reset_m3: f64,
+    /// Largest relative mismatch, over the full steps, between the volume change of the
+    /// integration (or of the creation step) and its counted terms.
+    pub worst_step_residual: f64,
+}
+
 /// Ice that left the domain through one open boundary.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct Export {
@@ -73,6 +99,8 @@ pub struct Simulation {
     pub melted: Export,
     /// Pairs of cells merged so far.
     pub merges: usize,
+    /// The ice volume budget so far.
+    pub budget: VolumeBudget,
     /// New cells made where open water froze, with their ice.
     pub created: Export,
     /// Candidate sites of new cells (the initial lattice's open-ocean nodes).
@@ -139,6 +167,7 @@ impl Simulation {
                 volume_m3: 0.0,
             },
             merges: 0,
+            budget: VolumeBudget::default(),
             created: Export {
                 name: "created (new cells in freezing open water)".into(),
                 cells: 0,
@@ -216,6 +245,8 @@ impl Simulation {
         }
         let mut step_stats = StepStats::default();
         let t0 = self.t;
+        let v0 = self.cells.volume();
+        let mut sources = [0.0; 2];
         {
             let mut sys = CellSystem {
                 dynamics: &self.dynamics,
@@ -223,6 +254,7 @@ impl Simulation {
                 neighbours: &self.neighbours,
                 scratch: Points::default(),
                 u_integral: &mut self.u_integral,
+                volume_sources: &mut sources,
             };
             self.rk
                 .integrate(
@@ -257,12 +289,42 @@ impl Simulation {
         self.cells.unpack(&self.y);
         self.t = t0 + dt;
         self.stats.merge(&step_stats);
+        let vol = |s: &Simulation| s.cells.volume();
+        let exported = |s: &Simulation| s.export.iter().map(|e| e.volume_m3).sum::<f64>();
+        let v1 = vol(self);
         self.smooth();
+        let v2 = vol(self);
+        let e0 = exported(self);
         self.remove_exported();
+        let (v3, de) = (vol(self), exported(self) - e0);
+        let m0 = self.melted.volume_m3;
         self.remove_ice_free();
+        let (v4, dm) = (vol(self), self.melted.volume_m3 - m0);
         self.merge_close();
+        let v5 = vol(self);
+        let c0 = self.created.volume_m3;
         self.create_cells();
+        let (v6, dc) = (vol(self), self.created.volume_m3 - c0);
         self.reset_areas();
+        let v7 = vol(self);
+        // the counted terms against the change each step made
+        let checks = [
+            (v1 - v0) - sources[0] - sources[1],
+            (v3 - v2) + de,
+            (v4 - v3) + dm,
+            (v6 - v5) - dc,
+        ];
+        let worst = checks.iter().fold(0.0f64, |m, c| m.max(c.abs())) / v0.max(1.0);
+        let b = &mut self.budget;
+        b.sources_m3 += sources[0];
+        b.clipping_m3 += sources[1];
+        b.smoothing_m3 += v2 - v1;
+        b.export_m3 -= de;
+        b.melted_m3 -= dm;
+        b.merging_m3 += v5 - v4;
+        b.created_m3 += dc;
+        b.area_reset_m3 += v7 - v6;
+        b.worst_step_residual = b.worst_step_residual.max(worst);
         self.steps.push(FullStepInfo {
             t_end: self.t,
             accepted: step_stats.accepted,
@@ -650,6 +712,7 @@ pub fn summary(
         "export": sim.export,
         "melted": sim.melted,
         "merges": sim.merges,
+        "volume_budget": sim.budget,
         "created": sim.created,
         "ice_volume_start_m3": volume_start,
         "ice_volume_end_m3": sim.cells.volume(),
@@ -900,5 +963,42 @@ mod tests {
         let (mut summer, _) = cleared_free_drift("07");
         summer.create_cells();
         assert_eq!(summer.created.cells, 0);
+    }
+
+    /// The volume budget closes: every full step's change of Σ a·h is its counted terms
+    /// (sources, clip, export, melt, creation) to 1e-9, and the totals add up over the run.
+    #[test]
+    fn the_volume_budget_closes_every_step() {
+        let (mut sim, _) = cleared_free_drift("01");
+        let v0 = sim.cells.volume();
+        for _ in 0..4 {
+            sim.full_step().unwrap();
+        }
+        let b = &sim.budget;
+        assert!(
+            b.worst_step_residual < 1e-9,
+            "residual {}",
+            b.worst_step_residual
+        );
+        assert!(b.sources_m3 > 0.0, "January growth: {}", b.sources_m3);
+        assert!(b.created_m3 > 0.0, "the cleared block refills");
+        let total = b.sources_m3
+            + b.clipping_m3
+            + b.smoothing_m3
+            + b.export_m3
+            + b.melted_m3
+            + b.merging_m3
+            + b.created_m3
+            + b.area_reset_m3;
+        let change = sim.cells.volume() - v0;
+        assert!(
+            (change - total).abs() < 1e-9 * v0,
+            "change {change} against the terms {total}: {b:?}"
+        );
+        assert!(
+            b.merging_m3.abs() < 1e-9 * v0,
+            "conserving merges: {}",
+            b.merging_m3
+        );
     }
 }
