@@ -392,32 +392,18 @@ pub fn daily_series(
     days: &BTreeMap<NaiveDateTime, ModelDay>,
     start: NaiveDateTime,
 ) -> Vec<DailyRow> {
-    let mut by_day: BTreeMap<NaiveDateTime, Vec<&Matched>> = BTreeMap::new();
+    let mut by_day: BTreeMap<NaiveDateTime, Vec<Pair>> = BTreeMap::new();
     for m in matched {
-        by_day.entry(m.buoy.t0).or_default().push(m);
+        by_day.entry(m.buoy.t0).or_default().push(pair(m, m.model));
     }
     days.iter()
         .map(|(t, d)| {
-            let ms = by_day.get(t).map(Vec::as_slice).unwrap_or(&[]);
-            let n = ms.len();
-            let speed = |c: C| c[0].hypot(c[1]);
+            let ps = by_day.get(t).map(Vec::as_slice).unwrap_or(&[]);
+            let n = ps.len();
             let (bias, rmsd) = if n == 0 {
                 (None, None)
             } else {
-                let b = ms
-                    .iter()
-                    .map(|m| speed(m.model) - speed(m.buoy.vel))
-                    .sum::<f64>()
-                    / n as f64;
-                let r = (ms
-                    .iter()
-                    .map(|m| {
-                        (m.model[0] - m.buoy.vel[0]).powi(2) + (m.model[1] - m.buoy.vel[1]).powi(2)
-                    })
-                    .sum::<f64>()
-                    / n as f64)
-                    .sqrt();
-                (Some(b), Some(r))
+                (Some(stats::speed_bias(ps)), Some(stats::rmsd(ps)))
             };
             DailyRow {
                 day: crate::config::format_time(*t),

@@ -145,13 +145,24 @@ fn median(mut v: Vec<f64>) -> Option<f64> {
     crate::numeric::median(&mut v)
 }
 
-fn rmsd(pairs: &[Pair]) -> f64 {
+/// RMSD of model against buoy (eq 14), m/s.
+pub fn rmsd(pairs: &[Pair]) -> f64 {
     (pairs
         .iter()
         .map(|p| abs2(sub(p.model, p.buoy)))
         .sum::<f64>()
         / pairs.len() as f64)
         .sqrt()
+}
+
+/// Mean speed difference N⁻¹Σ(|w| − |z|), m/s.
+pub fn speed_bias(pairs: &[Pair]) -> f64 {
+    let speed = |c: C| c[0].hypot(c[1]);
+    pairs
+        .iter()
+        .map(|p| speed(p.model) - speed(p.buoy))
+        .sum::<f64>()
+        / pairs.len() as f64
 }
 
 /// Statistics of `pairs`; bins of `bin_m` with at least `min_per_bin` pairs enter the medians.
