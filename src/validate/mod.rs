@@ -459,6 +459,8 @@ pub fn validate(
 ) -> Result<(Validation, Vec<Matched>)> {
     let mut counts = BuoyCounts::default();
     let buoys = buoy_days(records, proj, opts, &mut counts);
+    // the free-drift run is matched to the same buoy-days, from the same counts
+    let buoy_counts = counts.clone();
     let days = model_days(traj);
     if days.is_empty() {
         bail!(
@@ -496,9 +498,8 @@ pub fn validate(
     }
     let mut free_drift_counts = None;
     if let Some(fd) = free_drift {
-        let mut c = BuoyCounts::default();
-        let b = buoy_days(records, proj, opts, &mut c);
-        let m = match_days(&b, &model_days(fd), opts, &mut c);
+        let mut c = buoy_counts;
+        let m = match_days(&buoys, &model_days(fd), opts, &mut c);
         if let Some(s) = score(&model_pairs(&m), opts) {
             baselines.insert("free_drift".to_string(), s);
         }
