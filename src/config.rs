@@ -693,11 +693,16 @@ fn default_slp_source() -> String {
 fn default_slp_grid() -> f64 {
     100e3
 }
+/// Default spline smoothing λ of the buoy analyses (`wind.smoothing`).
+pub const DEFAULT_SLP_SMOOTHING: f64 = 1e-3;
+/// Default fewest buoys per analysis time (`wind.min_buoys`).
+pub const DEFAULT_SLP_MIN_BUOYS: usize = 10;
+
 fn default_slp_smoothing() -> f64 {
-    1e-3
+    DEFAULT_SLP_SMOOTHING
 }
 fn default_slp_min_buoys() -> usize {
-    10
+    DEFAULT_SLP_MIN_BUOYS
 }
 
 /// Input data of the real forcing.

@@ -50,14 +50,7 @@ fn domain_polygon(cfg: &Config) -> Vec<[f64; 2]> {
     let proj = Projection::from_config(cfg);
     let d = &cfg.domain;
     match d.kind {
-        DomainKind::Region => d
-            .region_lonlat
-            .iter()
-            .map(|p| {
-                let (x, y) = proj.to_xy(p[1], p[0]);
-                [x, y]
-            })
-            .collect(),
+        DomainKind::Region => proj.lonlat_to_xy(&d.region_lonlat),
         DomainKind::Box => vec![
             [d.xmin_m, d.ymin_m],
             [d.xmax_m, d.ymin_m],

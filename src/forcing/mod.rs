@@ -154,8 +154,7 @@ pub fn slp_grid(cfg: &Config, spacing: f64) -> slp::GridSpec {
     let (mut x0, mut x1, mut y0, mut y1) = (-3500e3, 3500e3, -3500e3, 3500e3);
     if !cfg.domain.region_lonlat.is_empty() {
         (x0, x1, y0, y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
-        for p in &cfg.domain.region_lonlat {
-            let (x, y) = proj.to_xy(p[1], p[0]);
+        for [x, y] in proj.lonlat_to_xy(&cfg.domain.region_lonlat) {
             (x0, x1, y0, y1) = (x0.min(x), x1.max(x), y0.min(y), y1.max(y));
         }
         (x0, x1, y0, y1) = (x0 - 300e3, x1 + 300e3, y0 - 300e3, y1 + 300e3);
@@ -169,17 +168,33 @@ pub fn slp_grid(cfg: &Config, spacing: f64) -> slp::GridSpec {
     }
 }
 
+/// Settings of a thin-plate analysis of buoy values, 12-hourly, gaps of at most 36 h.
+fn buoy_analysis(
+    cfg: &Config,
+    source: slp::PressureSource,
+    smoothing: f64,
+    min_buoys: usize,
+) -> slp::SlpAnalysis {
+    slp::SlpAnalysis {
+        source,
+        smoothing,
+        min_buoys,
+        max_gap_s: 1.5 * DAY_S,
+        rho_air: cfg.physics.rho_air,
+    }
+}
+
 /// The 2-m air temperature (°C, first component) for the air-temperature thermodynamics: the
 /// buoys' `iTa_2m` in `forcing.buoys`, analysed every 12 h on a 100-km grid.
 pub fn air_temperature(cfg: &Config) -> Result<Box<dyn VectorField>> {
     let records = load_buoys(&cfg.forcing.buoys)?;
-    let analysis = slp::SlpAnalysis {
-        source: slp::PressureSource::Reanalysis,
-        smoothing: 1e-3,
-        min_buoys: 10,
-        max_gap_s: 1.5 * DAY_S,
-        rho_air: cfg.physics.rho_air,
-    };
+    // the pressure analysis's default smoothing and buoy count
+    let analysis = buoy_analysis(
+        cfg,
+        slp::PressureSource::Reanalysis,
+        crate::config::DEFAULT_SLP_SMOOTHING,
+        crate::config::DEFAULT_SLP_MIN_BUOYS,
+    );
     let f = slp::air_temperature_from_buoys(
         &records,
         &Projection::from_config(cfg),
@@ -216,17 +231,12 @@ pub fn from_config(
             _,
         ) => {
             let records = load_buoys(&cfg.forcing.buoys)?;
-            let analysis = slp::SlpAnalysis {
-                source: if source == "bp" {
-                    slp::PressureSource::Barometer
-                } else {
-                    slp::PressureSource::Reanalysis
-                },
-                smoothing: *smoothing,
-                min_buoys: *min_buoys,
-                max_gap_s: 1.5 * DAY_S,
-                rho_air: cfg.physics.rho_air,
+            let source = if source == "bp" {
+                slp::PressureSource::Barometer
+            } else {
+                slp::PressureSource::Reanalysis
             };
+            let analysis = buoy_analysis(cfg, source, *smoothing, *min_buoys);
             let field = slp::geostrophic_from_buoys(
                 &records,
                 &Projection::from_config(cfg),

@@ -173,11 +173,7 @@ pub fn build_region(cfg: &Config, proj: &Projection) -> Result<Basin> {
     let d = &cfg.domain;
     let spacing = d.coast_spacing_m.expect("resolved");
     let coast = load_coastline(&d.coastline)?;
-    let to_xy = |p: &[f64; 2]| {
-        let (x, y) = proj.to_xy(p[1], p[0]);
-        [x, y]
-    };
-    let polygon: Vec<[f64; 2]> = d.region_lonlat.iter().map(to_xy).collect();
+    let polygon = proj.lonlat_to_xy(&d.region_lonlat);
     check_simple(&polygon).context("config key `domain.region_lonlat`")?;
     let (mut bx0, mut bx1, mut by0, mut by1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
     for p in &polygon {
@@ -193,7 +189,7 @@ pub fn build_region(cfg: &Config, proj: &Projection) -> Result<Basin> {
     // land rings near the region, projected
     let margin = 500e3;
     for r in &coast.land {
-        let ring: Vec<[f64; 2]> = r.iter().map(to_xy).collect();
+        let ring = proj.lonlat_to_xy(r);
         let mut b = [f64::MAX, f64::MIN, f64::MAX, f64::MIN];
         for p in &ring {
             b = [
@@ -213,7 +209,7 @@ pub fn build_region(cfg: &Config, proj: &Projection) -> Result<Basin> {
     // coastal lines: the coastline inside the region, then the closed region edges over water
     let mut pieces: Vec<Vec<[f64; 2]>> = vec![];
     for l in &coast.lines {
-        let line: Vec<[f64; 2]> = l.iter().map(to_xy).collect();
+        let line = proj.lonlat_to_xy(l);
         basin.coastline.push(line.clone());
         pieces.extend(clip_to_polygon(&line, &polygon));
     }

@@ -184,6 +184,17 @@ impl Projection {
         }
     }
 
+    /// Plane points of a list of [lon, lat] vertices (degrees), as the configuration writes
+    /// polygons.
+    pub fn lonlat_to_xy(&self, pts: &[[f64; 2]]) -> Vec<[f64; 2]> {
+        pts.iter()
+            .map(|p| {
+                let (x, y) = self.to_xy(p[1], p[0]);
+                [x, y]
+            })
+            .collect()
+    }
+
     /// Latitude in degrees of (x, y).
     pub fn latitude(&self, x: f64, y: f64) -> f64 {
         self.to_latlon(x, y).0

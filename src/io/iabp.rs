@@ -782,18 +782,7 @@ impl LandMask {
     /// Projects the land rings of `coast` (even–odd rule over all rings).
     pub fn from_coastline(coast: &Coastline) -> LandMask {
         let proj = Projection::polar_stereographic(Ellipsoid::WGS84);
-        let rings: Vec<Vec<[f64; 2]>> = coast
-            .land
-            .iter()
-            .map(|r| {
-                r.iter()
-                    .map(|p| {
-                        let (x, y) = proj.to_xy(p[1], p[0]);
-                        [x, y]
-                    })
-                    .collect()
-            })
-            .collect();
+        let rings: Vec<Vec<[f64; 2]>> = coast.land.iter().map(|r| proj.lonlat_to_xy(r)).collect();
         let bbox = rings
             .iter()
             .map(|r| {

@@ -190,15 +190,7 @@ pub fn tracing_regions(cfg: &Config) -> Vec<Vec<[f64; 2]>> {
     cfg.tracing
         .regions
         .iter()
-        .map(|r| {
-            r.lonlat
-                .iter()
-                .map(|p| {
-                    let (x, y) = proj.to_xy(p[1], p[0]);
-                    [x, y]
-                })
-                .collect()
-        })
+        .map(|r| proj.lonlat_to_xy(&r.lonlat))
         .collect()
 }
 
