@@ -679,6 +679,11 @@ impl Trajectories {
         &self.origin_fraction[i..i + n]
     }
 
+    /// The date of output time `k`.
+    pub fn time(&self, k: usize) -> chrono::NaiveDateTime {
+        self.start + chrono::Duration::milliseconds((self.times_s[k] * 1000.0).round() as i64)
+    }
+
     /// Flat index of (trajectory r, time k).
     pub fn at(&self, r: usize, k: usize) -> usize {
         r * self.times_s.len() + k

@@ -294,6 +294,44 @@ fn secs_of(traj: &crate::io::trajectories::Trajectories, when: Option<&str>) -> 
     }
 }
 
+/// The output times from `from` (default the start) over `days`: at least two.
+fn period_outputs(
+    traj: &crate::io::trajectories::Trajectories,
+    from: Option<&str>,
+    days: f64,
+) -> Result<Vec<usize>> {
+    anyhow::ensure!(days > 0.0, "--days must be positive");
+    let t0 = secs_of(traj, from)?;
+    let t1 = t0 + days * crate::config::DAY_S;
+    let ks: Vec<usize> = (0..traj.times_s.len())
+        .filter(|&k| traj.times_s[k] >= t0 - 1.0 && traj.times_s[k] <= t1 + 1.0)
+        .collect();
+    anyhow::ensure!(
+        ks.len() >= 2,
+        "the run has {} output time(s) between {} and {} days after its start ({} outputs over {:.1} days)",
+        ks.len(),
+        t0 / crate::config::DAY_S,
+        t1 / crate::config::DAY_S,
+        traj.times_s.len(),
+        traj.times_s.last().copied().unwrap_or(0.0) / crate::config::DAY_S
+    );
+    Ok(ks)
+}
+
+/// Every cell's positions at the output times `ks` (cells absent throughout are left out).
+fn tracks_at(traj: &crate::io::trajectories::Trajectories, ks: &[usize]) -> Vec<Track> {
+    (0..traj.ids.len())
+        .map(|r| {
+            ks.iter()
+                .map(|&k| traj.at(r, k))
+                .filter(|&i| traj.x[i].is_finite())
+                .map(|i| (traj.x[i], traj.y[i]))
+                .collect::<Track>()
+        })
+        .filter(|t| !t.is_empty())
+        .collect()
+}
+
 /// The output time nearest `when` (default the first).
 fn nearest_output(
     traj: &crate::io::trajectories::Trajectories,
@@ -319,44 +357,19 @@ pub fn plot_trajectories(
     out: &std::path::Path,
     svg: bool,
 ) -> Result<()> {
-    use anyhow::{bail, ensure};
-    ensure!(days > 0.0, "--days must be positive");
     let (cfg, traj, geo) = load_run(dir)?;
-    let t0 = secs_of(&traj, from)?;
-    let t1 = t0 + days * crate::config::DAY_S;
-    let ks: Vec<usize> = (0..traj.times_s.len())
-        .filter(|&k| traj.times_s[k] >= t0 - 1.0 && traj.times_s[k] <= t1 + 1.0)
-        .collect();
-    if ks.len() < 2 {
-        bail!(
-            "the run has {} output time(s) between {} and {} days after its start ({} outputs over {:.1} days)",
-            ks.len(),
-            t0 / crate::config::DAY_S,
-            t1 / crate::config::DAY_S,
-            traj.times_s.len(),
-            traj.times_s.last().copied().unwrap_or(0.0) / crate::config::DAY_S
-        );
-    }
+    let ks = period_outputs(&traj, from, days)?;
     let (ka, kb) = (ks[0], *ks.last().expect("two or more"));
-    let mut tracks = vec![];
+    let tracks = tracks_at(&traj, &ks);
     let (mut mid, mut vel) = (vec![], vec![]);
     let mut area = vec![];
     for r in 0..traj.ids.len() {
-        let t: Track = ks
-            .iter()
-            .map(|&k| traj.at(r, k))
-            .filter(|&i| traj.x[i].is_finite())
-            .map(|i| (traj.x[i], traj.y[i]))
-            .collect();
         let (a, b) = (traj.at(r, ka), traj.at(r, kb));
         if traj.x[a].is_finite() && traj.x[b].is_finite() {
             let dt = traj.times_s[kb] - traj.times_s[ka];
             mid.push([(traj.x[a] + traj.x[b]) / 2.0, (traj.y[a] + traj.y[b]) / 2.0]);
             vel.push([(traj.x[b] - traj.x[a]) / dt, (traj.y[b] - traj.y[a]) / dt]);
             area.push(traj.area[a]);
-        }
-        if !t.is_empty() {
-            tracks.push(t);
         }
     }
     let spacing = 150e3;
@@ -404,18 +417,13 @@ pub fn plot_trajectories(
             }
         }
     }
-    let when = |s: f64| {
-        crate::config::format_time(
-            traj.start + chrono::Duration::milliseconds((s * 1000.0).round() as i64),
-        )[..10]
-            .to_string()
-    };
+    let when = |k: usize| crate::config::format_time(traj.time(k))[..10].to_string();
     let title = format!(
         "{}: {} cell tracks, {} to {} ({} days){}",
         cfg.scenario.name,
         tracks.len(),
-        when(traj.times_s[ka]),
-        when(traj.times_s[kb]),
+        when(ka),
+        when(kb),
         ((traj.times_s[kb] - traj.times_s[ka]) / crate::config::DAY_S).round(),
         if grid_mean {
             ", mean velocity on a 150-km grid"
@@ -467,9 +475,7 @@ pub fn plot_field(
         "a" => (g.values[3].clone(), "compactness A"),
         other => bail!("unknown field `{other}`: expected u, v, speed, h or a"),
     };
-    let date = crate::config::format_time(
-        traj.start + chrono::Duration::milliseconds((traj.times_s[k] * 1000.0).round() as i64),
-    );
+    let date = crate::config::format_time(traj.time(k));
     super::render_to_file(
         out,
         (1100, 1000),
@@ -561,37 +567,14 @@ pub fn animate_trajectories(
     days: f64,
     out_dir: &std::path::Path,
 ) -> Result<usize> {
-    use anyhow::{Context, ensure};
-    ensure!(days > 0.0, "--days must be positive");
+    use anyhow::Context;
     let (cfg, traj, geo) = load_run(dir)?;
-    let t0 = secs_of(&traj, from)?;
-    let t1 = t0 + days * crate::config::DAY_S;
-    let ks: Vec<usize> = (0..traj.times_s.len())
-        .filter(|&k| traj.times_s[k] >= t0 - 1.0 && traj.times_s[k] <= t1 + 1.0)
-        .collect();
-    ensure!(
-        ks.len() >= 2,
-        "the run has {} output time(s) in the period",
-        ks.len()
-    );
+    let ks = period_outputs(&traj, from, days)?;
     std::fs::create_dir_all(out_dir)
         .with_context(|| format!("cannot create {}", out_dir.display()))?;
     for (f, e) in (1..ks.len()).enumerate() {
-        let tracks: Vec<Track> = (0..traj.ids.len())
-            .map(|r| {
-                ks[..=e]
-                    .iter()
-                    .map(|&k| traj.at(r, k))
-                    .filter(|&i| traj.x[i].is_finite())
-                    .map(|i| (traj.x[i], traj.y[i]))
-                    .collect::<Track>()
-            })
-            .filter(|t| !t.is_empty())
-            .collect();
-        let date = crate::config::format_time(
-            traj.start
-                + chrono::Duration::milliseconds((traj.times_s[ks[e]] * 1000.0).round() as i64),
-        );
+        let tracks = tracks_at(&traj, &ks[..=e]);
+        let date = crate::config::format_time(traj.time(ks[e]));
         super::render_to_file(
             &out_dir.join(format!("frame_{:04}.png", f + 1)),
             (1000, 1040),
@@ -640,9 +623,7 @@ pub fn plot_origins(
         xy.push((traj.x[i], traj.y[i]));
         dominant.push((best, frac.clamp(0.0, 1.0)));
     }
-    let date = crate::config::format_time(
-        traj.start + chrono::Duration::milliseconds((traj.times_s[k] * 1000.0).round() as i64),
-    );
+    let date = crate::config::format_time(traj.time(k));
     super::render_to_file(
         out,
         (1000, 1040),

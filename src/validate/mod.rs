@@ -183,7 +183,7 @@ pub fn model_days(t: &Trajectories) -> BTreeMap<NaiveDateTime, ModelDay> {
         .collect();
     let mut out = BTreeMap::new();
     for (k0, &s0) in t.times_s.iter().enumerate() {
-        let when = t.start + chrono::Duration::milliseconds((s0 * 1000.0).round() as i64);
+        let when = t.time(k0);
         if when.hour() != 0 || when.minute() != 0 || when.second() != 0 {
             continue;
         }
