@@ -376,6 +376,16 @@ fn run_config(cfg: sphice::config::Config, out: &std::path::Path) -> Result<()> 
     Ok(())
 }
 
+/// A date option as a file-name tag: `2024-01-01T06:00` → `2024-01-01T0600`, none → `start`.
+fn date_tag(when: Option<&str>) -> String {
+    when.unwrap_or("start").replace(':', "")
+}
+
+/// The default image path `DIR/STEM.png` (or `.svg`).
+fn image_in(dir: &std::path::Path, stem: &str, svg: bool) -> PathBuf {
+    dir.join(format!("{stem}.{}", if svg { "svg" } else { "png" }))
+}
+
 /// Validate a run directory, running its free-drift companion first when needed.
 fn validate(
     run_dir: &std::path::Path,
@@ -490,14 +500,12 @@ fn main() {
                     ..
                 },
         }) => {
-            let ext = if svg { "svg" } else { "png" };
-            let tag = from.as_deref().unwrap_or("start").replace(':', "");
-            let out = out.unwrap_or_else(|| {
-                dir.join(format!(
-                    "trajectories_{tag}_{days}d{}.{ext}",
-                    if grid_mean { "_mean" } else { "" }
-                ))
-            });
+            let stem = format!(
+                "trajectories_{}_{days}d{}",
+                date_tag(from.as_deref()),
+                if grid_mean { "_mean" } else { "" }
+            );
+            let out = out.unwrap_or_else(|| image_in(&dir, &stem, svg));
             sphice::plot::maps::plot_trajectories(&dir, from.as_deref(), days, grid_mean, &out, svg)
                 .map(|()| eprintln!("[sphice] wrote {}", out.display()))
         }
@@ -510,9 +518,8 @@ fn main() {
                     svg,
                 },
         }) => {
-            let ext = if svg { "svg" } else { "png" };
-            let tag = time.as_deref().unwrap_or("start").replace(':', "");
-            let out = out.unwrap_or_else(|| dir.join(format!("origins_{tag}.{ext}")));
+            let stem = format!("origins_{}", date_tag(time.as_deref()));
+            let out = out.unwrap_or_else(|| image_in(&dir, &stem, svg));
             sphice::plot::maps::plot_origins(&dir, time.as_deref(), &out, svg)
                 .map(|()| eprintln!("[sphice] wrote {}", out.display()))
         }
@@ -528,9 +535,8 @@ fn main() {
                 },
         }) => (|| {
             let spacing = sphice::grid::parse_length(&spacing)?;
-            let ext = if svg { "svg" } else { "png" };
-            let tag = time.as_deref().unwrap_or("start").replace(':', "");
-            let out = out.unwrap_or_else(|| dir.join(format!("field_{var}_{tag}.{ext}")));
+            let stem = format!("field_{var}_{}", date_tag(time.as_deref()));
+            let out = out.unwrap_or_else(|| image_in(&dir, &stem, svg));
             sphice::plot::maps::plot_field(&dir, &var, time.as_deref(), spacing, &out, svg)?;
             eprintln!("[sphice] wrote {}", out.display());
             Ok(())
@@ -538,8 +544,7 @@ fn main() {
         Some(Command::Plot {
             what: Plot::Domain { dir, out, svg },
         }) => {
-            let out =
-                out.unwrap_or_else(|| dir.join(if svg { "domain.svg" } else { "domain.png" }));
+            let out = out.unwrap_or_else(|| image_in(&dir, "domain", svg));
             let opts = sphice::plot::DomainPlot {
                 svg,
                 ..Default::default()
