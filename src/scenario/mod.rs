@@ -73,10 +73,7 @@ pub fn basin(cfg: &Config) -> Result<Basin> {
 
 /// Build the initial state of a resolved configuration.
 pub fn build(cfg: &Config) -> Result<Initial> {
-    let region = cfg.domain.kind == DomainKind::Region;
     let basin = basin(cfg)?;
-    let coast_index = NearestPoint::new(&basin.coast_x, &basin.coast_y);
-    let min_coast = cfg.domain.min_coast_distance_m.expect("resolved");
     let thickness = match &cfg.ice {
         IceInit::Gridded { file, .. } => Some(crate::io::icesat::load_thickness(file)?),
         _ => None,
@@ -86,53 +83,46 @@ pub fn build(cfg: &Config) -> Result<Initial> {
     let compactness = initial_compactness(cfg)?;
     let regions = tracing_regions(cfg);
     let mut cells = Cells::default();
-    for j in 0..g.ny {
-        for i in 0..g.nx {
-            let x = g.x0_m + i as f64 * g.dx_m;
-            let y = g.y0_m + j as f64 * g.dx_m;
-            if !is_site(&basin, &coast_index, region, min_coast, x, y) {
-                continue;
+    for (n, [x, y]) in lattice_sites(cfg, &basin) {
+        let (h, conc) = match &cfg.ice {
+            IceInit::Uniform { h_m, a } => (*h_m, *a),
+            IceInit::Box2001 {
+                thickness_m,
+                a_floor,
+            } => {
+                let frac = (x - d.xmin_m) / (d.xmax_m - d.xmin_m);
+                let a = frac.clamp(*a_floor, 1.0);
+                (thickness_m * a, a)
             }
-            let (h, conc) = match &cfg.ice {
-                IceInit::Uniform { h_m, a } => (*h_m, *a),
-                IceInit::Box2001 {
-                    thickness_m,
-                    a_floor,
-                } => {
-                    let frac = (x - d.xmin_m) / (d.xmax_m - d.xmin_m);
-                    let a = frac.clamp(*a_floor, 1.0);
-                    (thickness_m * a, a)
-                }
-                IceInit::Mehlmann2021 => {
-                    let (xr, yr) = (x - d.xmin_m, y - d.ymin_m);
-                    (0.3 + 0.005 * ((6e-5 * xr).sin() + (3e-5 * yr).sin()), 1.0)
-                }
-                IceInit::Gridded {
-                    fallback_h_m, a, ..
-                } => {
-                    let g = thickness.as_ref().expect("loaded above");
-                    let h_ice = crate::io::icesat::thickness_at(g, x, y, *fallback_h_m).0;
-                    match &compactness {
-                        Some(c) => {
-                            let conc = c[j * cfg.grid.nx + i].unwrap_or(*a).clamp(0.0, 1.0);
-                            (conc * h_ice, conc)
-                        }
-                        None => (h_ice, *a),
+            IceInit::Mehlmann2021 => {
+                let (xr, yr) = (x - d.xmin_m, y - d.ymin_m);
+                (0.3 + 0.005 * ((6e-5 * xr).sin() + (3e-5 * yr).sin()), 1.0)
+            }
+            IceInit::Gridded {
+                fallback_h_m, a, ..
+            } => {
+                let g = thickness.as_ref().expect("loaded above");
+                let h_ice = crate::io::icesat::thickness_at(g, x, y, *fallback_h_m).0;
+                match &compactness {
+                    Some(c) => {
+                        let conc = c[n].unwrap_or(*a).clamp(0.0, 1.0);
+                        (conc * h_ice, conc)
                     }
+                    None => (h_ice, *a),
                 }
-            };
-            cells.push(NewCell {
-                x,
-                y,
-                u: 0.0,
-                v: 0.0,
-                conc,
-                h,
-                area: g.dx_m * g.dx_m,
-            });
-            let last = cells.len() - 1;
-            cells.origin[last].mix = crate::cells::tag(&regions, x, y);
-        }
+            }
+        };
+        cells.push(NewCell {
+            x,
+            y,
+            u: 0.0,
+            v: 0.0,
+            conc,
+            h,
+            area: g.dx_m * g.dx_m,
+        });
+        let last = cells.len() - 1;
+        cells.origin[last].mix = crate::cells::tag(&regions, x, y);
     }
     if cells.is_empty() {
         bail!("the initial lattice (grid.*) has no cell inside the domain (domain.*)");
@@ -165,9 +155,9 @@ fn is_site(
                 .is_some_and(|(_, r2)| r2 < min_coast * min_coast))
 }
 
-/// The nodes of the initial lattice that can hold a cell: the initial cells' sites, and the
-/// candidate sites of new cells (SPEC §9).
-pub fn lattice_sites(cfg: &Config, basin: &Basin) -> Vec<[f64; 2]> {
+/// The nodes of the initial lattice that can hold a cell, as (flat index j·nx + i, position):
+/// the initial cells' sites, and the candidate sites of new cells (SPEC §9).
+pub fn lattice_sites(cfg: &Config, basin: &Basin) -> Vec<(usize, [f64; 2])> {
     let coast = NearestPoint::new(&basin.coast_x, &basin.coast_y);
     let region = cfg.domain.kind == DomainKind::Region;
     let min_coast = cfg.domain.min_coast_distance_m.expect("resolved");
@@ -177,7 +167,7 @@ pub fn lattice_sites(cfg: &Config, basin: &Basin) -> Vec<[f64; 2]> {
         for i in 0..g.nx {
             let (x, y) = (g.x0_m + i as f64 * g.dx_m, g.y0_m + j as f64 * g.dx_m);
             if is_site(basin, &coast, region, min_coast, x, y) {
-                out.push([x, y]);
+                out.push((j * g.nx + i, [x, y]));
             }
         }
     }

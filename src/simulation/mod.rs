@@ -105,6 +105,8 @@ pub struct Simulation {
     pub created: Export,
     /// Candidate sites of new cells (the initial lattice's open-ocean nodes).
     sites: Vec<[f64; 2]>,
+    /// The tracing regions in the plane, for new cells' tags.
+    regions: Vec<Vec<[f64; 2]>>,
     neighbours: NeighbourLists,
     last_rebuild: Option<f64>,
     rk: Integrator,
@@ -139,7 +141,11 @@ impl Simulation {
         };
         let n = init.cells.len();
         let duration = cfg.duration_s();
-        let sites = crate::scenario::lattice_sites(&cfg, &init.dynamics.basin);
+        let sites = crate::scenario::lattice_sites(&cfg, &init.dynamics.basin)
+            .into_iter()
+            .map(|(_, xy)| xy)
+            .collect();
+        let regions = crate::scenario::tracing_regions(&cfg);
         let mut export: Vec<Export> = vec![];
         for o in &init.dynamics.basin.open {
             if !export.iter().any(|e| e.name == o.name) {
@@ -175,6 +181,7 @@ impl Simulation {
                 volume_m3: 0.0,
             },
             sites,
+            regions,
             neighbours: NeighbourLists::default(),
             last_rebuild: None,
             rk,
@@ -453,7 +460,6 @@ impl Simulation {
         }
         let l = self.cfg.sph.length_scale_m.expect("resolved");
         let kern = Gaussian::new(self.cfg.sph.kernel, l);
-        let regions = crate::scenario::tracing_regions(&self.cfg);
         let dx = self.cfg.grid.dx_m;
         let (h, a) = (self.cfg.cells.h_new_m, self.cfg.cells.a_new);
         for p in new {
@@ -485,7 +491,7 @@ impl Simulation {
             self.cells.origin[last] = crate::cells::Origin {
                 time_s: self.t,
                 xy: p,
-                mix: crate::cells::tag(&regions, p[0], p[1]),
+                mix: crate::cells::tag(&self.regions, p[0], p[1]),
             };
             self.u_integral.push([0.0; 2]);
             self.created.cells += 1;
