@@ -550,8 +550,6 @@ pub struct CellSystem<'a> {
     pub neighbours: &'a NeighbourLists,
     /// Reusable generator buffer for `accepted`.
     pub scratch: Points,
-    /// ∫u dt, ∫v dt per cell since the accumulators were last reset (for daily means), m.
-    pub u_integral: &'a mut Vec<[f64; 2]>,
     /// Volume added by the thermodynamic sources, Σ a·S_h·δt, and by the h ≥ 0 clip, m³.
     pub volume_sources: &'a mut [f64; 2],
 }
@@ -613,9 +611,6 @@ impl OdeSystem for CellSystem<'_> {
                     t + dt
                 ));
             }
-            // trapezoidal ∫u dt over the sub-step (c.u still holds the velocity at its start)
-            self.u_integral[i][0] += 0.5 * (c.u[i] + y[4 * i + 2]) * dt;
-            self.u_integral[i][1] += 0.5 * (c.v[i] + y[4 * i + 3]) * dt;
         }
         c.unpack(y);
         self.scratch = pts;

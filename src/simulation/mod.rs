@@ -91,8 +91,6 @@ pub struct Simulation {
     pub stats: StepStats,
     /// Sub-step counts per full step.
     pub steps: Vec<FullStepInfo>,
-    /// ∫u dt, ∫v dt per cell since the last reset, m.
-    pub u_integral: Vec<[f64; 2]>,
     /// Ice exported through each open boundary so far.
     pub export: Vec<Export>,
     /// Cells removed because they lost their ice (melt), with their remaining ice.
@@ -139,7 +137,6 @@ impl Simulation {
                 ..RkcOptions::default()
             })),
         };
-        let n = init.cells.len();
         let duration = cfg.duration_s();
         let sites = crate::scenario::lattice_sites(&cfg, &init.dynamics.basin)
             .into_iter()
@@ -164,7 +161,6 @@ impl Simulation {
             t: 0.0,
             stats: StepStats::default(),
             steps: vec![],
-            u_integral: vec![[0.0; 2]; n],
             export,
             melted: Export {
                 name: "melted (ice-free cells removed)".into(),
@@ -260,7 +256,6 @@ impl Simulation {
                 cells: &mut self.cells,
                 neighbours: &self.neighbours,
                 scratch: Points::default(),
-                u_integral: &mut self.u_integral,
                 volume_sources: &mut sources,
             };
             self.rk
@@ -493,7 +488,6 @@ impl Simulation {
                 xy: p,
                 mix: crate::cells::tag(&self.regions, p[0], p[1]),
             };
-            self.u_integral.push([0.0; 2]);
             self.created.cells += 1;
             self.created.ice_area_m2 += dx * dx * a;
             self.created.volume_m3 += dx * dx * h;
@@ -538,9 +532,6 @@ impl Simulation {
 
     /// Drop the cells with `keep[i]` false and rebuild the neighbour lists.
     fn drop_cells(&mut self, keep: &[bool]) {
-        let mut k = keep.iter();
-        self.u_integral
-            .retain(|_| *k.next().expect("one flag per cell"));
         self.cells.retain(keep);
         self.rebuild_neighbours();
     }
@@ -837,7 +828,6 @@ mod tests {
         let id9 = sim.cells.id[9];
         sim.remove_ice_free();
         assert_eq!(sim.cells.len(), n - 2);
-        assert_eq!(sim.u_integral.len(), n - 2);
         assert_eq!(sim.cells.origin.len(), n - 2);
         assert!(!sim.cells.id.contains(&3) && !sim.cells.id.contains(&7));
         assert_eq!(sim.cells.id[7], id9, "order kept");
