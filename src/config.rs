@@ -114,6 +114,8 @@ pub struct TimeConfig {
     pub neighbour_refresh_s: f64,
     /// Time integrator of positions and velocities.
     pub integrator: IntegratorKind,
+    /// RKF45 step-size controller (`elementary`, the classic 0.9 E^{−1/5}, or `pi`).
+    pub step_control: crate::integrate::StepControl,
 }
 
 /// The time integrator.
@@ -141,6 +143,7 @@ impl Default for TimeConfig {
             max_substeps: 20_000,
             neighbour_refresh_s: DAY_S,
             integrator: IntegratorKind::Rkf45,
+            step_control: crate::integrate::StepControl::Elementary,
         }
     }
 }

@@ -11,7 +11,8 @@ use crate::config::{
     StressRefKind,
 };
 use crate::forcing::VectorField;
-use crate::geo::{Basin, Projection, coriolis};
+use crate::geo::projection::CoriolisTable;
+use crate::geo::{Basin, Projection};
 use crate::integrate::OdeSystem;
 use crate::rheology::{Rheology, StrainRate, Stress};
 use crate::sph::{
@@ -141,8 +142,12 @@ pub struct Dynamics {
     pub advect_coast: bool,
     /// Time discretisation of the divergence terms of h, A and area.
     pub divergence_update: DivergenceUpdate,
+    coriolis: CoriolisTable,
     coast_index: NearestPoint,
     coast_prev: Vec<u32>,
+    /// Half the longest coastline segment, m: the polyline distance is at least the distance
+    /// to the nearest coastal point minus this.
+    coast_half_segment: f64,
 }
 
 /// Diagnostic terms of the momentum balance of one cell, N/m² (for tests and output).
@@ -300,9 +305,15 @@ impl Dynamics {
     ) -> Self {
         let coast_index = NearestPoint::new(&basin.coast_x, &basin.coast_y);
         let mut coast_prev = vec![u32::MAX; basin.n_coast()];
+        let mut longest: f64 = 0.0;
         for (i, &n) in basin.coast_next.iter().enumerate() {
             if n != u32::MAX {
                 coast_prev[n as usize] = i as u32;
+                let (dx, dy) = (
+                    basin.coast_x[n as usize] - basin.coast_x[i],
+                    basin.coast_y[n as usize] - basin.coast_y[i],
+                );
+                longest = longest.max(dx.hypot(dy));
             }
         }
         Dynamics {
@@ -320,8 +331,22 @@ impl Dynamics {
             ),
             advect_coast: cfg.sph.advect_coast,
             divergence_update: cfg.thermo.divergence_update,
+            coriolis: CoriolisTable::new(Projection::from_config(cfg)),
             coast_index,
             coast_prev,
+            coast_half_segment: 0.5 * longest,
+        }
+    }
+
+    /// How far a point may move from (x, y) before it can feel the coastal force, m: the
+    /// distance to the nearest coastal point less half the longest coastline segment and the
+    /// cut-off R_cut. Negative near the coast; infinite without coastal points. A cell whose
+    /// displacement from (x, y) stays below this has exactly zero coastal force (triangle
+    /// inequality), so [`Dynamics::derivative`] may skip the nearest-point search.
+    pub fn coast_clearance(&self, x: f64, y: f64) -> f64 {
+        match self.coast_index.nearest(x, y) {
+            None => f64::INFINITY,
+            Some((_, r2)) => r2.sqrt() - self.coast_half_segment - self.params.coast_rcut,
         }
     }
 
@@ -366,7 +391,7 @@ impl Dynamics {
     pub fn f_at(&self, x: f64, y: f64) -> f64 {
         match self.params.f_constant {
             Some(f) => f,
-            None => coriolis(self.projection.latitude(x, y)),
+            None => self.coriolis.f(x, y),
         }
     }
 
@@ -428,6 +453,12 @@ impl Dynamics {
 
     /// The momentum terms of cell `i` at time `t` with generators `pts`.
     pub fn terms(&self, t: f64, i: usize, nb: &[u32], pts: &Points) -> Terms {
+        self.terms_near(t, i, nb, pts, true)
+    }
+
+    /// [`Dynamics::terms`], with the coastal force left at zero unless `near_coast` (the caller
+    /// knows from [`Dynamics::coast_clearance`] that the cell is out of the force's reach).
+    fn terms_near(&self, t: f64, i: usize, nb: &[u32], pts: &Points, near_coast: bool) -> Terms {
         let p = &self.params;
         let (xi, yi, ui, vi) = (pts.x[i], pts.y[i], pts.u[i], pts.v[i]);
         let mut out = Terms {
@@ -463,7 +494,9 @@ impl Dynamics {
         }
         out.air = air_stress(p, self.wind.at(t, xi, yi));
         out.water = water_stress(p, self.ocean.at(t, xi, yi), [ui, vi]);
-        out.coast = self.coast_force(xi, yi);
+        if near_coast {
+            out.coast = self.coast_force(xi, yi);
+        }
         out
     }
 
@@ -512,9 +545,18 @@ impl Dynamics {
         du[0] + dv[1]
     }
 
-    /// Time derivative of (x, y, u, v) of cell `i`.
-    pub fn derivative(&self, t: f64, i: usize, nb: &[u32], pts: &Points, h: f64) -> [f64; 4] {
-        let tm = self.terms(t, i, nb, pts);
+    /// Time derivative of (x, y, u, v) of cell `i` of thickness `h`; `near_coast = false`
+    /// skips the coastal force (see [`Dynamics::coast_clearance`]).
+    pub fn derivative(
+        &self,
+        t: f64,
+        i: usize,
+        nb: &[u32],
+        pts: &Points,
+        h: f64,
+        near_coast: bool,
+    ) -> [f64; 4] {
+        let tm = self.terms_near(t, i, nb, pts, near_coast);
         let m = self.params.rho_ice * h.max(self.params.h_min);
         let (u, v) = (pts.u[i], pts.v[i]);
         [
@@ -552,6 +594,22 @@ pub struct CellSystem<'a> {
     pub scratch: Points,
     /// Volume added by the thermodynamic sources, Σ a·S_h·δt, and by the h ≥ 0 clip, m³.
     pub volume_sources: &'a mut [f64; 2],
+    /// Per cell, (x₀, y₀, c): a position at the start of the full step and its
+    /// [`Dynamics::coast_clearance`]. Empty: always evaluate the coastal force.
+    pub coast_clear: Vec<[f64; 3]>,
+}
+
+impl CellSystem<'_> {
+    /// [`CellSystem::coast_clear`] for the cells' current positions.
+    pub fn coast_clearances(dynamics: &Dynamics, cells: &Cells) -> Vec<[f64; 3]> {
+        (0..cells.len())
+            .into_par_iter()
+            .map(|i| {
+                let (x, y) = (cells.x[i], cells.y[i]);
+                [x, y, dynamics.coast_clearance(x, y)]
+            })
+            .collect()
+    }
 }
 
 impl OdeSystem for CellSystem<'_> {
@@ -565,8 +623,13 @@ impl OdeSystem for CellSystem<'_> {
         let cells = &*self.cells;
         let dynamics = self.dynamics;
         let nl = self.neighbours;
+        let clear = &self.coast_clear;
         dydt.par_chunks_mut(4).enumerate().for_each(|(i, out)| {
-            let d = dynamics.derivative(t, i, nl.of(i), &pts, cells.h[i]);
+            let near = clear.get(i).is_none_or(|&[x0, y0, c]| {
+                let (dx, dy) = (y[4 * i] - x0, y[4 * i + 1] - y0);
+                c <= 0.0 || dx * dx + dy * dy >= c * c
+            });
+            let d = dynamics.derivative(t, i, nl.of(i), &pts, cells.h[i], near);
             out.copy_from_slice(&d);
         });
     }

@@ -104,6 +104,8 @@ pub struct Rkf45Options {
     /// Maximum number of step attempts (accepted + rejected) per call of
     /// [`Rkf45::integrate`] (default 20000).
     pub max_substeps: usize,
+    /// How the next step size follows from the error ratios (default: elementary).
+    pub control: StepControl,
 }
 
 impl Default for Rkf45Options {
@@ -112,8 +114,24 @@ impl Default for Rkf45Options {
             h_initial: 600.0,
             h_min: 1.0,
             max_substeps: 20000,
+            control: StepControl::Elementary,
         }
     }
+}
+
+/// Step-size controller of [`Rkf45`]. Both accept a step only when every component's error is
+/// within its tolerance (E ≤ 1); they differ only in the next step they propose.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum StepControl {
+    /// h ← 0.9 E^{−1/5} h, within [0.1, 5] (the classic controller, e.g. Press et al.).
+    #[default]
+    Elementary,
+    /// The proportional-integral controller of Gustafsson (1991; Hairer & Wanner II §IV.2):
+    /// after an accepted step h ← 0.9 E^{−0.7/5} E_prev^{0.4/5} h, within [0.2, 5], where
+    /// E_prev is the previous accepted step's ratio. Where stability limits the step, it damps
+    /// the accept–reject cycle of the elementary controller. Rejections act as the elementary.
+    Pi,
 }
 
 /// Step statistics accumulated over one or more calls of [`Rkf45::integrate`].
@@ -295,6 +313,8 @@ pub struct Rkf45 {
     h: f64,
     k: [Vec<f64>; 6],
     stage: Vec<f64>,
+    /// Error ratio of the last accepted step (for [`StepControl::Pi`]).
+    e_prev: f64,
 }
 
 impl Rkf45 {
@@ -305,6 +325,7 @@ impl Rkf45 {
             h: opts.h_initial,
             k: Default::default(),
             stage: Vec::new(),
+            e_prev: 1.0,
         }
     }
 
@@ -486,11 +507,15 @@ impl Rkf45 {
                 stats.accepted += 1;
                 stats.substeps.push(h);
 
-                let mut s = if e_ratio > E_ACCEPT_CEIL {
-                    0.9 * e_ratio.powf(-0.2)
-                } else {
-                    5.0
+                let mut s = match self.opts.control {
+                    StepControl::Elementary if e_ratio > E_ACCEPT_CEIL => 0.9 * e_ratio.powf(-0.2),
+                    StepControl::Elementary => 5.0,
+                    StepControl::Pi => {
+                        let e = e_ratio.max(1e-10);
+                        (0.9 * e.powf(-0.14) * self.e_prev.powf(0.08)).clamp(0.2, 5.0)
+                    }
                 };
+                self.e_prev = e_ratio.max(1e-4);
                 if rejected_since_accept {
                     s = s.min(1.0);
                 }
@@ -697,6 +722,54 @@ mod tests {
         assert!(st2.accepted > st.accepted);
     }
 
+    /// The PI controller meets the same tolerances on the inertial oscillation, and on a stiff
+    /// relaxation (where stability, not accuracy, bounds the step) it rejects fewer steps than
+    /// the elementary controller's accept–reject cycle.
+    #[test]
+    fn pi_control_meets_the_tolerances_and_damps_rejections_when_stiff() {
+        let mut rk = Integrator::Rkf45(Rkf45::new(Rkf45Options {
+            control: StepControl::Pi,
+            ..Default::default()
+        }));
+        let (ex, eu, _) = run_inertial_with(&mut rk, 25.0, 1e-4, 12);
+        assert!(ex <= 250.0 && eu <= 1e-3, "{ex} {eu}");
+        // y' = −λ (y − cos ωt): the solution follows cos ωt smoothly, so accuracy would
+        // allow long steps, and only stability (h λ ≲ 3) bounds them
+        struct Relax;
+        impl OdeSystem for Relax {
+            fn len(&self) -> usize {
+                1
+            }
+            fn rhs(&self, t: f64, y: &[f64], d: &mut [f64]) {
+                d[0] = -0.01 * (y[0] - (1e-5 * t).cos());
+            }
+        }
+        let stiff = |control| {
+            let mut rk = Rkf45::new(Rkf45Options {
+                control,
+                h_initial: 1.0,
+                ..Default::default()
+            });
+            let (mut y, mut st) = ([1.0], StepStats::default());
+            rk.integrate(&mut Relax, 0.0, 2e5, &mut y, &[1e-6], &mut st)
+                .unwrap();
+            // the quasi-steady solution y ≈ cos ωt + (ω/λ) sin ωt
+            let want = (2.0f64).cos() + 1e-3 * (2.0f64).sin();
+            assert!(
+                (y[0] - want).abs() < 1e-5,
+                "{control:?}: {} vs {want}",
+                y[0]
+            );
+            st
+        };
+        let (el, pi) = (stiff(StepControl::Elementary), stiff(StepControl::Pi));
+        eprintln!(
+            "stiff decay: elementary {} accepted {} rejected, PI {} accepted {} rejected",
+            el.accepted, el.rejected, pi.accepted, pi.rejected
+        );
+        assert!(pi.rejected * 2 < el.rejected, "{el:?} {pi:?}");
+    }
+
     #[test]
     fn huge_initial_step_is_rejected_and_recovers() {
         let (tx, tu) = (1.0, 1e-5);
@@ -758,6 +831,7 @@ mod tests {
             h_initial: 1.0,
             h_min: 1e-3,
             max_substeps: 5,
+            ..Default::default()
         });
         let mut stats = StepStats::default();
         let mut y = [1.0];

@@ -810,6 +810,7 @@ mod tests {
             h_initial: 1e-4,
             h_min: 1e-12,
             max_substeps: 1_000_000,
+            ..Default::default()
         });
         let mut st45 = StepStats::default();
         let t45 = Instant::now();

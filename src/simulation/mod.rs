@@ -129,6 +129,7 @@ impl Simulation {
                 h_initial: t.initial_substep_s,
                 h_min: t.min_substep_s,
                 max_substeps: t.max_substeps,
+                control: t.step_control,
             })),
             IntegratorKind::Rkc => Integrator::Rkc(Rkc::new(RkcOptions {
                 h_initial: t.initial_substep_s,
@@ -251,12 +252,14 @@ impl Simulation {
         let v0 = self.cells.volume();
         let mut sources = [0.0; 2];
         {
+            let coast_clear = CellSystem::coast_clearances(&self.dynamics, &self.cells);
             let mut sys = CellSystem {
                 dynamics: &self.dynamics,
                 cells: &mut self.cells,
                 neighbours: &self.neighbours,
                 scratch: Points::default(),
                 volume_sources: &mut sources,
+                coast_clear,
             };
             self.rk
                 .integrate(
