@@ -79,6 +79,10 @@ pub struct ScenarioMeta {
     pub name: String,
     /// One-line description.
     pub description: String,
+    /// The scenario this one starts from (a built-in name or a path relative to this file):
+    /// its keys are read first and this file's keys override them, table by table; an array
+    /// (e.g. `tracing.regions`) replaces the base's array whole. Empty: none.
+    pub base: String,
 }
 
 impl Default for ScenarioMeta {
@@ -86,6 +90,7 @@ impl Default for ScenarioMeta {
         Self {
             name: "unnamed".into(),
             description: String::new(),
+            base: String::new(),
         }
     }
 }
@@ -791,6 +796,13 @@ pub struct CellsConfig {
     /// Distance to the nearest cell or coastal point beyond which a site gets a new cell, m
     /// **[DEC]** (default 0.75Δx).
     pub create_distance_m: Option<f64>,
+    /// A site gets a new cell only where the SPH ice fraction Σ a_k A_k W (eq 2, kernel L, cells
+    /// and coastal points, not normalised) is at most this **[DEC]** (default 0.6; 1 or more is
+    /// SPEC §9's distance rule alone: a compact lattice sums to about 1). A disordered,
+    /// compact pack has gaps wider than 0.75Δx without open water, and a new cell there would
+    /// add Δx² of ice that did not form. At L = 1.5Δx a cleared 3 × 3 block scores about 0.26
+    /// at its centre and 0.54 at its corners; one cell pushed 0.8Δx off its site leaves 0.97.
+    pub create_max_a: f64,
     /// Mean thickness of a new cell, m (Table 1 h_0: 0.1).
     pub h_new_m: f64,
     /// Compactness of a new cell **[DEC]** 1 (option h_new/h_lead = 0.2).
@@ -823,6 +835,7 @@ impl Default for CellsConfig {
             merge_rule: MergeRule::default(),
             create: true,
             create_distance_m: None,
+            create_max_a: 0.6,
             h_new_m: 0.1,
             a_new: 1.0,
             areas: AreaUpdate::default(),
@@ -923,7 +936,12 @@ impl Config {
 
     /// Parse TOML text, apply overrides, deserialize, resolve and validate.
     pub fn from_toml_str(text: &str, overrides: &[String]) -> Result<Config> {
-        let mut table: toml::Table = text.parse().context("TOML syntax error")?;
+        let table: toml::Table = text.parse().context("TOML syntax error")?;
+        Self::from_table(table, overrides)
+    }
+
+    /// [`Config::from_toml_str`] for an already parsed (and base-merged) table.
+    pub fn from_table(mut table: toml::Table, overrides: &[String]) -> Result<Config> {
         for o in overrides {
             apply_override(&mut table, o)?;
         }
@@ -1171,6 +1189,12 @@ impl Config {
         positive("thermo.h_lead_m", self.thermo.h_lead_m)?;
         nonneg("cells.remove_h_m", self.cells.remove_h_m)?;
         positive("cells.h_new_m", self.cells.h_new_m)?;
+        if !(self.cells.create_max_a >= 0.0 && self.cells.create_max_a.is_finite()) {
+            bail!(
+                "config key `cells.create_max_a` must be a number >= 0, got {}",
+                self.cells.create_max_a
+            );
+        }
         if !(self.cells.a_new > 0.0 && self.cells.a_new <= 1.0) {
             bail!(
                 "config key `cells.a_new` must be in (0, 1], got {}",
@@ -1356,6 +1380,24 @@ impl Config {
     /// Smoothing length L_smth, m (resolved).
     pub fn smoothing_length(&self) -> f64 {
         self.sph.smoothing_length_m.expect("resolved")
+    }
+}
+
+/// Merge `over` into `base`: tables merge key by key (recursively), except that a table whose
+/// `kind` differs from the base's replaces it whole (a wind of another kind keeps none of the
+/// old one's keys); every other value, arrays included, replaces the base's.
+pub fn merge_tables(base: &mut toml::Table, over: toml::Table) {
+    for (k, v) in over {
+        match (base.get_mut(&k), v) {
+            (Some(toml::Value::Table(b)), toml::Value::Table(o))
+                if o.get("kind").is_none_or(|kind| b.get("kind") == Some(kind)) =>
+            {
+                merge_tables(b, o)
+            }
+            (_, v) => {
+                base.insert(k, v);
+            }
+        }
     }
 }
 

@@ -39,19 +39,58 @@ pub fn builtin(name: &str) -> Option<&'static str> {
 
 /// Load a scenario from a file path, or by built-in name when no such file exists.
 pub fn load(spec: &str, overrides: &[String]) -> Result<Config> {
-    let path = Path::new(spec);
-    if path.exists() {
-        return Config::load(path, overrides);
+    let (table, origin) = load_table(spec, Path::new("."), 0)?;
+    Config::from_table(table, overrides).map_err(|e| e.context(format!("in {origin}")))
+}
+
+/// How deep `scenario.base` chains may go (a guard against cycles).
+const MAX_BASE_DEPTH: usize = 8;
+
+/// The TOML table of a scenario (a path, tried relative to `dir`, or a built-in name) with its
+/// `scenario.base` chain merged underneath, and a description of where it came from.
+fn load_table(spec: &str, dir: &Path, depth: usize) -> Result<(toml::Table, String)> {
+    let candidate = dir.join(spec);
+    let (text, origin, here) = if candidate.exists() {
+        let text = std::fs::read_to_string(&candidate)
+            .with_context(|| format!("cannot read config file {}", candidate.display()))?;
+        let parent = candidate.parent().unwrap_or(Path::new(".")).to_path_buf();
+        (text, format!("config file {}", candidate.display()), parent)
+    } else if let Some(text) = builtin(spec) {
+        (
+            text.to_string(),
+            format!("built-in scenario `{spec}`"),
+            dir.to_path_buf(),
+        )
+    } else {
+        let names: Vec<&str> = BUILTIN.iter().map(|(n, _)| *n).collect();
+        bail!(
+            "scenario `{spec}`: no such file, and not a built-in scenario (built-in: {})",
+            names.join(", ")
+        )
+    };
+    let table: toml::Table = text
+        .parse()
+        .with_context(|| format!("TOML syntax error in {origin}"))?;
+    let base = table
+        .get("scenario")
+        .and_then(|s| s.get("base"))
+        .map(|b| {
+            b.as_str().map(str::to_string).with_context(|| {
+                format!("config key `scenario.base` in {origin}: expected a string")
+            })
+        })
+        .transpose()?
+        .filter(|b| !b.is_empty());
+    let Some(base) = base else {
+        return Ok((table, origin));
+    };
+    if depth >= MAX_BASE_DEPTH {
+        bail!("`scenario.base` in {origin}: more than {MAX_BASE_DEPTH} levels of bases (a cycle?)");
     }
-    if let Some(text) = builtin(spec) {
-        return Config::from_toml_str(text, overrides)
-            .map_err(|e| e.context(format!("in built-in scenario `{spec}`")));
-    }
-    let names: Vec<&str> = BUILTIN.iter().map(|(n, _)| *n).collect();
-    bail!(
-        "scenario `{spec}`: no such file, and not a built-in scenario (built-in: {})",
-        names.join(", ")
-    )
+    let (mut merged, _) = load_table(&base, &here, depth + 1)
+        .with_context(|| format!("the base `{base}` of {origin}"))?;
+    crate::config::merge_tables(&mut merged, table);
+    Ok((merged, origin))
 }
 
 /// Everything a run starts from.
@@ -237,6 +276,69 @@ mod tests {
             let frac = c.x[i] / 1280e3;
             assert!((c.conc[i] - frac.max(0.01)).abs() < 1e-12);
         }
+    }
+
+    /// `scenario.base`: the base's keys, overridden table by table; a wind of another kind
+    /// replaces the base's wind whole; a chain that loops is refused by name.
+    #[test]
+    fn a_scenario_starts_from_its_base() {
+        let dir = std::env::temp_dir().join(format!("sphice-base-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let child = dir.join("child.toml");
+        std::fs::write(
+            &child,
+            "[scenario]\nname = \"child\"\nbase = \"free-drift\"\n[physics]\ncg = 0.002\n\
+             [wind]\nkind = \"zero\"\n",
+        )
+        .unwrap();
+        let c = load(child.to_str().unwrap(), &[]).unwrap();
+        let base = load("free-drift", &[]).unwrap();
+        assert_eq!(c.physics.cg, 0.002);
+        assert_eq!(c.wind, crate::config::VectorFieldConfig::Zero);
+        assert_eq!((c.grid.nx, c.ice.clone()), (base.grid.nx, base.ice.clone()));
+        assert_eq!(c.physics.cw, base.physics.cw);
+        assert_eq!(c.scenario.base, "free-drift");
+        // a grandchild by relative path, with --set on top
+        std::fs::write(
+            dir.join("grandchild.toml"),
+            "[scenario]\nbase = \"child.toml\"\n[physics]\ncw = 0.01\n",
+        )
+        .unwrap();
+        let g = load(
+            dir.join("grandchild.toml").to_str().unwrap(),
+            &["physics.cg=0.003".into()],
+        )
+        .unwrap();
+        assert_eq!((g.physics.cg, g.physics.cw), (0.003, 0.01));
+        assert_eq!(g.wind, crate::config::VectorFieldConfig::Zero);
+        std::fs::write(&child, "[scenario]\nbase = \"child.toml\"\n").unwrap();
+        let e = format!("{:#}", load(child.to_str().unwrap(), &[]).unwrap_err());
+        assert!(e.contains("levels of bases"), "{e}");
+        std::fs::remove_dir_all(&dir).ok();
+    }
+
+    /// The ten-year FNOC scenario is arctic-2024's basin with its own time, wind, thermo and
+    /// areas (the configuration only; the run needs the FNOC file).
+    #[test]
+    fn the_fnoc_scenario_is_the_arctic_basin_with_fnoc_winds() {
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/scenarios/arctic-fnoc-1982-1992.toml"
+        );
+        let c = load(path, &[]).unwrap();
+        let a = load("arctic-2024", &[]).unwrap();
+        assert_eq!(c.domain, a.domain);
+        assert_eq!(c.tracing, a.tracing);
+        assert!(matches!(
+            c.wind,
+            crate::config::VectorFieldConfig::Netcdf { .. }
+        ));
+        assert_eq!(c.thermo.sources, crate::config::ThermoSources::GrowthTable);
+        assert_eq!(c.cells.areas, crate::config::AreaUpdate::VoronoiConserving);
+        assert_eq!(
+            (c.time.start.as_str(), c.time.end.as_str()),
+            ("1982-01-17", "1992-01-17")
+        );
     }
 
     #[test]

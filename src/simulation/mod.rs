@@ -36,6 +36,20 @@ pub struct FullStepInfo {
     /// Cumulative export through each open boundary at the end of the step: (ice area m²,
     /// volume m³), in the order of `Simulation::export`.
     pub export: Vec<(f64, f64)>,
+    /// The step's own volume budget (`worst_step_residual` is this step's residual).
+    pub budget: VolumeBudget,
+    /// Ice area Σ a·A at the end of the step, m².
+    pub ice_area_m2: f64,
+    /// Ice volume Σ a·h at the end of the step, m³.
+    pub volume_m3: f64,
+    /// Cell area Σ a at the end of the step, m².
+    pub cell_area_m2: f64,
+    /// Cells created, merged away (one per merged pair) and removed as ice-free in this step.
+    pub created: usize,
+    /// See `created`.
+    pub merged: usize,
+    /// See `created`.
+    pub melted: usize,
 }
 
 /// The ice volume budget of a run, m³: every change of Σ a·h by its process. The sources, the
@@ -62,6 +76,33 @@ pub struct VolumeBudget {
     /// Largest relative mismatch, over the full steps, between the volume change of the
     /// integration (or of the creation step) and its counted terms.
     pub worst_step_residual: f64,
+}
+
+impl VolumeBudget {
+    /// Add another budget's terms; the residual is the larger of the two.
+    pub fn add(&mut self, o: &VolumeBudget) {
+        self.sources_m3 += o.sources_m3;
+        self.clipping_m3 += o.clipping_m3;
+        self.smoothing_m3 += o.smoothing_m3;
+        self.export_m3 += o.export_m3;
+        self.melted_m3 += o.melted_m3;
+        self.merging_m3 += o.merging_m3;
+        self.created_m3 += o.created_m3;
+        self.area_reset_m3 += o.area_reset_m3;
+        self.worst_step_residual = self.worst_step_residual.max(o.worst_step_residual);
+    }
+
+    /// The sum of all terms: the volume change they account for, m³.
+    pub fn total_m3(&self) -> f64 {
+        self.sources_m3
+            + self.clipping_m3
+            + self.smoothing_m3
+            + self.export_m3
+            + self.melted_m3
+            + self.merging_m3
+            + self.created_m3
+            + self.area_reset_m3
+    }
 }
 
 /// Ice that left the domain through one open boundary.
@@ -276,9 +317,14 @@ impl Simulation {
                             let i = component / 4;
                             let what = ["x", "y", "u", "v"][component % 4];
                             let c = &self.cells;
+                            let (lat, lon) = self
+                                .dynamics
+                                .projection
+                                .to_latlon(self.y[4 * i], self.y[4 * i + 1]);
                             format!(
-                                "; the worst error is in {what} of cell {} at ({:.0} m, {:.0} m), u = ({:.3}, {:.3}) m/s, h = {:.2} m, A = {:.3}",
-                                c.id[i], self.y[4 * i], self.y[4 * i + 1], self.y[4 * i + 2], self.y[4 * i + 3], c.h[i], c.conc[i]
+                                "; the worst error is in {what} of cell {} at ({:.0} m, {:.0} m) = {lat:.2}°N {lon:.2}°E, u = ({:.3}, {:.3}) m/s, h = {:.2} m, A = {:.3}, area = {:.0} km²; {}",
+                                c.id[i], self.y[4 * i], self.y[4 * i + 1], self.y[4 * i + 2], self.y[4 * i + 3], c.h[i], c.conc[i], c.area[i] / 1e6,
+                                self.force_report(t0, i)
                             )
                         }
                         _ => String::new(),
@@ -302,12 +348,13 @@ impl Simulation {
         let e0 = exported(self);
         self.remove_exported();
         let (v3, de) = (vol(self), exported(self) - e0);
-        let m0 = self.melted.volume_m3;
+        let (m0, mc0) = (self.melted.volume_m3, self.melted.cells);
         self.remove_ice_free();
         let (v4, dm) = (vol(self), self.melted.volume_m3 - m0);
+        let merges0 = self.merges;
         self.merge_close();
         let v5 = vol(self);
-        let c0 = self.created.volume_m3;
+        let (c0, cc0) = (self.created.volume_m3, self.created.cells);
         self.create_cells();
         let (v6, dc) = (vol(self), self.created.volume_m3 - c0);
         self.reset_areas();
@@ -320,17 +367,26 @@ impl Simulation {
             (v6 - v5) - dc,
         ];
         let worst = checks.iter().fold(0.0f64, |m, c| m.max(c.abs())) / v0.max(1.0);
-        let b = &mut self.budget;
-        b.sources_m3 += sources[0];
-        b.clipping_m3 += sources[1];
-        b.smoothing_m3 += v2 - v1;
-        b.export_m3 -= de;
-        b.melted_m3 -= dm;
-        b.merging_m3 += v5 - v4;
-        b.created_m3 += dc;
-        b.area_reset_m3 += v7 - v6;
-        b.worst_step_residual = b.worst_step_residual.max(worst);
+        let step_budget = VolumeBudget {
+            sources_m3: sources[0],
+            clipping_m3: sources[1],
+            smoothing_m3: v2 - v1,
+            export_m3: -de,
+            melted_m3: -dm,
+            merging_m3: v5 - v4,
+            created_m3: dc,
+            area_reset_m3: v7 - v6,
+            worst_step_residual: worst,
+        };
+        self.budget.add(&step_budget);
         self.steps.push(FullStepInfo {
+            budget: step_budget,
+            ice_area_m2: self.cells.ice_area(),
+            volume_m3: v7,
+            cell_area_m2: self.cells.area.iter().sum(),
+            created: self.created.cells - cc0,
+            merged: self.merges - merges0,
+            melted: self.melted.cells - mc0,
             t_end: self.t,
             accepted: step_stats.accepted,
             rejected: step_stats.rejected,
@@ -342,6 +398,42 @@ impl Simulation {
                 .collect(),
         });
         Ok(())
+    }
+
+    /// The momentum terms of cell `i` at the last accepted state `self.y` (N/m²), with its
+    /// nearest neighbours, for failure diagnostics.
+    fn force_report(&self, t: f64, i: usize) -> String {
+        let mut pts = Points::default();
+        self.dynamics.points(&self.cells, &self.y, &mut pts);
+        let nb = self.neighbours.of(i);
+        let tm = self.dynamics.terms(t, i, nb, &pts);
+        let v = |f: [f64; 2]| format!("({:.3e}, {:.3e})", f[0], f[1]);
+        let near: Vec<String> = nb
+            .iter()
+            .skip(1)
+            .take(6)
+            .map(|&k| {
+                let k = k as usize;
+                let d = (pts.x[k] - pts.x[i]).hypot(pts.y[k] - pts.y[i]) / 1e3;
+                if k < pts.n_cells {
+                    format!(
+                        "cell {} at {d:.1} km (h {:.2} m)",
+                        self.cells.id[k], pts.h[k]
+                    )
+                } else {
+                    format!("coastal point at {d:.1} km")
+                }
+            })
+            .collect();
+        format!(
+            "forces: air {}, water {}, stress divergence {}, coast {}, Coriolis f = {:.3e} /s; nearest: {}",
+            v(tm.air),
+            v(tm.water),
+            v(tm.stress_div),
+            v(tm.coast),
+            tm.f,
+            near.join(", ")
+        )
     }
 
     /// Remove the cells that have left the domain polygon, booking their ice as export through
@@ -456,18 +548,41 @@ impl Simulation {
         if new.is_empty() {
             return;
         }
+        let made = self.created.cells;
         let l = self.cfg.sph.length_scale_m.expect("resolved");
         let kern = Gaussian::new(self.cfg.sph.kernel, l);
         let dx = self.cfg.grid.dx_m;
         let (h, a) = (self.cfg.cells.h_new_m, self.cfg.cells.a_new);
+        let max_a = self.cfg.cells.create_max_a;
+        let coast_a = self.cfg.physics.coast_a * self.cfg.domain.coast_area_m2.expect("resolved");
+        let kw = |p: [f64; 2], x: f64, y: f64| {
+            let r2 = (x - p[0]).powi(2) + (y - p[1]).powi(2);
+            (r2 < 9.0 * l * l).then(|| crate::sph::Kernel::w(&kern, r2))
+        };
+        // the un-normalised SPH ice fraction Σ a A W of cells and coastal points (eq 2) at
+        // each site, before any new cell: it counts the ice that is there, whatever the cells'
+        // areas, so a gap in a compact pack scores high and a cleared region low
+        let c = &self.cells;
+        let ice_fraction = |p: [f64; 2]| {
+            let cells: f64 = (0..c.len())
+                .filter_map(|j| kw(p, c.x[j], c.y[j]).map(|w| c.area[j] * c.conc[j] * w))
+                .sum();
+            let coast: f64 = (basin.coast_x.iter().zip(&basin.coast_y))
+                .filter_map(|(&x, &y)| kw(p, x, y).map(|w| coast_a * w))
+                .sum();
+            cells + coast
+        };
+        let new: Vec<[f64; 2]> = new
+            .into_iter()
+            .filter(|&p| ice_fraction(p) <= max_a)
+            .collect();
         for p in new {
             // Shepard-normalised SPH velocity of the cells within 3L
             let c = &self.cells;
             let (mut su, mut sv, mut sw) = (0.0, 0.0, 0.0);
             for j in 0..c.len() {
-                let r2 = (c.x[j] - p[0]).powi(2) + (c.y[j] - p[1]).powi(2);
-                if r2 < 9.0 * l * l {
-                    let w = c.area[j] * crate::sph::Kernel::w(&kern, r2);
+                if let Some(w) = kw(p, c.x[j], c.y[j]) {
+                    let w = c.area[j] * w;
                     (su, sv, sw) = (su + w * c.u[j], sv + w * c.v[j], sw + w);
                 }
             }
@@ -495,7 +610,9 @@ impl Simulation {
             self.created.ice_area_m2 += dx * dx * a;
             self.created.volume_m3 += dx * dx * h;
         }
-        self.rebuild_neighbours();
+        if self.created.cells > made {
+            self.rebuild_neighbours();
+        }
     }
 
     /// Voronoi areas of all generators, the cells then the coastal points (SPEC §8.5): each
@@ -676,6 +793,71 @@ fn export_series(sim: &Simulation) -> serde_json::Value {
     })
 }
 
+/// The per-full-step budget table `budget.csv` (issue 5): one row per full step with the ice
+/// area, volume and mean thickness (volume / cell area) at its end, the cells created, merged
+/// and removed as ice-free in it, the ice area and volume exported through each open boundary
+/// in it, and every term of its volume change. `closure` is ΔV minus the sum of the terms,
+/// relative to V; `residual` is the step's check of its counted terms against the changes
+/// they caused (see [`VolumeBudget::worst_step_residual`]).
+pub fn budget_csv(sim: &Simulation, volume_start: f64) -> String {
+    use std::fmt::Write;
+    let mut s = String::from(
+        "day,time,cells,cell_area_km2,ice_area_km2,volume_km3,mean_thickness_m,created,merged,melted",
+    );
+    for e in &sim.export {
+        let n = e.name.replace(' ', "_");
+        write!(s, ",export_area_km2_{n},export_volume_km3_{n}").unwrap();
+    }
+    s.push_str(
+        ",growth_km3,clipping_km3,smoothing_km3,export_km3,melted_km3,merging_km3,created_km3,area_reset_km3,closure,residual\n",
+    );
+    let start = sim.cfg.start();
+    let (mut v_prev, mut e_prev) = (volume_start, vec![(0.0, 0.0); sim.export.len()]);
+    for st in &sim.steps {
+        let b = &st.budget;
+        let when = start + chrono::Duration::milliseconds((st.t_end * 1e3).round() as i64);
+        write!(
+            s,
+            "{:.2},{},{},{:.3},{:.3},{:.6},{:.4},{},{},{}",
+            st.t_end / crate::config::DAY_S,
+            crate::config::format_time(when),
+            st.cells,
+            st.cell_area_m2 / 1e6,
+            st.ice_area_m2 / 1e6,
+            st.volume_m3 / 1e9,
+            st.volume_m3 / st.cell_area_m2.max(1.0),
+            st.created,
+            st.merged,
+            st.melted
+        )
+        .unwrap();
+        for (k, e) in st.export.iter().enumerate() {
+            let p = e_prev.get(k).copied().unwrap_or((0.0, 0.0));
+            write!(s, ",{:.3},{:.6}", (e.0 - p.0) / 1e6, (e.1 - p.1) / 1e9).unwrap();
+        }
+        e_prev.clone_from(&st.export);
+        let closure = (st.volume_m3 - v_prev - b.total_m3()) / v_prev.max(1.0);
+        v_prev = st.volume_m3;
+        let km3 = |v: f64| v / 1e9;
+        writeln!(
+            s,
+            ",{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.2e},{:.2e}",
+            km3(b.sources_m3),
+            km3(b.clipping_m3),
+            km3(b.smoothing_m3),
+            km3(b.export_m3),
+            km3(b.melted_m3),
+            km3(b.merging_m3),
+            km3(b.created_m3),
+            km3(b.area_reset_m3),
+            closure,
+            b.worst_step_residual
+        )
+        .unwrap();
+    }
+    s
+}
+
 /// Summary of a finished run (the content of `run.json`).
 pub fn summary(
     sim: &Simulation,
@@ -722,7 +904,8 @@ pub fn summary(
     })
 }
 
-/// Run a configuration and write `config.toml`, `trajectories.nc` and `run.json` into `out`.
+/// Run a configuration and write `config.toml`, `trajectories.nc`, `budget.csv` and `run.json`
+/// into `out`.
 /// `history` is recorded in the NetCDF file (the command line). Returns the run summary.
 pub fn run_to_dir(
     cfg: Config,
@@ -801,6 +984,10 @@ pub fn run_to_dir(
         cells_start,
         volume_start,
     );
+    write_atomic(
+        &out.join("budget.csv"),
+        budget_csv(&sim, volume_start).as_bytes(),
+    )?;
     write_json(&out.join("run.json"), &s)?;
     if sim.dynamics.basin.n_coast() > 0 && write_traj {
         crate::plot::plot_domain(
@@ -964,6 +1151,36 @@ mod tests {
         assert_eq!(summer.created.cells, 0);
     }
 
+    /// A gap without open water: one cell of a compact lattice pushed 0.8Δx aside leaves its
+    /// site more than 0.75Δx from every cell, but all the ice is still there (SPH ice fraction
+    /// ≈ 0.97), so no cell forms; SPEC §9's distance rule alone (`create_max_a` ≥ 1) would make
+    /// one. This was the source of the creation run-away in the two-year FNOC run (697 → 1039
+    /// cells).
+    #[test]
+    fn no_new_cell_in_a_gap_of_a_compact_pack() {
+        let gap = |max_a: f64| {
+            let cfg = crate::scenario::load(
+                "free-drift",
+                &[
+                    "thermo.sources=\"growth-table\"".into(),
+                    "time.start=\"2001-01-01\"".into(),
+                    "time.end=\"2001-01-05\"".into(),
+                    format!("cells.create_max_a={max_a}"),
+                ],
+            )
+            .unwrap();
+            let mut sim = Simulation::new(cfg).unwrap();
+            let dx = sim.cfg.grid.dx_m;
+            let k = 15 * 30 + 15;
+            sim.cells.x[k] += 0.8 * dx;
+            sim.cells.y[k] += 0.1 * dx;
+            sim.create_cells();
+            sim.created.cells
+        };
+        assert_eq!(gap(0.6), 0);
+        assert_eq!(gap(1.0), 1);
+    }
+
     /// The volume budget closes: every full step's change of Σ a·h is its counted terms
     /// (sources, clip, export, melt, creation) to 1e-9, and the totals add up over the run.
     #[test]
@@ -981,14 +1198,22 @@ mod tests {
         );
         assert!(b.sources_m3 > 0.0, "January growth: {}", b.sources_m3);
         assert!(b.created_m3 > 0.0, "the cleared block refills");
-        let total = b.sources_m3
-            + b.clipping_m3
-            + b.smoothing_m3
-            + b.export_m3
-            + b.melted_m3
-            + b.merging_m3
-            + b.created_m3
-            + b.area_reset_m3;
+        let total = b.total_m3();
+        // budget.csv: one row per full step, each closing to 1e-9, the rows adding up
+        let csv = budget_csv(&sim, v0);
+        let rows: Vec<Vec<&str>> = csv.lines().map(|l| l.split(',').collect()).collect();
+        assert_eq!(rows.len(), 5);
+        let col = |name: &str| rows[0].iter().position(|c| *c == name).unwrap();
+        let num = |r: &[&str], name: &str| r[col(name)].parse::<f64>().unwrap();
+        let mut created = 0.0;
+        for r in &rows[1..] {
+            assert!(num(r, "closure").abs() < 1e-9, "{r:?}");
+            assert!(num(r, "residual") < 1e-9, "{r:?}");
+            created += num(r, "created");
+        }
+        assert_eq!(created, sim.created.cells as f64);
+        let v_end = num(&rows[4], "volume_km3") * 1e9;
+        assert!((v_end / sim.cells.volume() - 1.0).abs() < 1e-9);
         let change = sim.cells.volume() - v0;
         assert!(
             (change - total).abs() < 1e-9 * v0,
