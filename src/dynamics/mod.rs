@@ -385,6 +385,18 @@ impl Dynamics {
         pts.h.resize(n + nc, p.coast_h);
         pts.conc.resize(n + nc, p.coast_a);
         pts.area.resize(n + nc, p.coast_area);
+        let d = p.stress_offset;
+        let k = &self.kernel;
+        pts.stencil.clear();
+        for (&x, &y) in pts.x.iter().zip(&pts.y) {
+            match (k.stencil_factor(d, x), k.stencil_factor(d, y)) {
+                (Some(fx), Some(fy)) => pts.stencil.push([fx, fy]),
+                _ => {
+                    pts.stencil.clear();
+                    break;
+                }
+            }
+        }
     }
 
     /// Coriolis parameter at (x, y).
@@ -517,10 +529,27 @@ impl Dynamics {
         let offsets = [[d, 0.0], [-d, 0.0], [0.0, d], [0.0, -d]];
         let mut sums = [StressPointSums::default(); 4];
         let linear = self.params.stress_interpolation == StressInterpolation::Linear;
+        // exp(−2c d (x_i − x_k)) = stencil_k / stencil(x_i)
+        let k = &self.kernel;
+        let inv = match (
+            pts.stencil.is_empty(),
+            k.stencil_factor(d, xi),
+            k.stencil_factor(d, yi),
+        ) {
+            (false, Some(fx), Some(fy)) => Some([1.0 / fx, 1.0 / fy]),
+            _ => None,
+        };
         for &kk in nb {
             let kk = kk as usize;
             let (dx, dy) = (xi - pts.x[kk], yi - pts.y[kk]);
-            let wg = self.kernel.w_grad_cross(dx, dy, d);
+            let wg = match inv {
+                Some([ix, iy]) => {
+                    let f = pts.stencil[kk];
+                    self.kernel
+                        .w_grad_cross_factored(dx, dy, d, f[0] * ix, f[1] * iy)
+                }
+                None => self.kernel.w_grad_cross(dx, dy, d),
+            };
             for ((s, (w, gr)), o) in sums.iter_mut().zip(wg).zip(offsets) {
                 s.add(
                     w,

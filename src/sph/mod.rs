@@ -55,6 +55,40 @@ impl Gaussian {
     }
 }
 
+impl Gaussian {
+    /// exp(2c d s) for a coordinate `s` of a generator: with these per-point factors the
+    /// four-point stencil's exp(∓2c d Δx) of a pair is a quotient of two of them, so
+    /// [`Gaussian::w_grad_cross_factored`] needs one exponential per pair instead of three.
+    /// `None` where the factor would leave the comfortable range of f64 (|2c d s| > 300).
+    #[inline]
+    pub fn stencil_factor(&self, d: f64, s: f64) -> Option<f64> {
+        let arg = 2.0 * self.c * d * s;
+        (arg.abs() <= 300.0).then(|| arg.exp())
+    }
+
+    /// [`Kernel::w_grad_cross`] with fx = exp(−2c d dx) and fy = exp(−2c d dy) given (from
+    /// [`Gaussian::stencil_factor`]s): the same values to a few ulp.
+    #[inline]
+    pub fn w_grad_cross_factored(
+        &self,
+        dx: f64,
+        dy: f64,
+        d: f64,
+        fx: f64,
+        fy: f64,
+    ) -> [(f64, f64); 4] {
+        let base = self.norm * (-self.c * (dx * dx + dy * dy + d * d)).exp();
+        let g = -2.0 * self.c;
+        let w = [base * fx, base / fx, base * fy, base / fy];
+        [
+            (w[0], g * w[0]),
+            (w[1], g * w[1]),
+            (w[2], g * w[2]),
+            (w[3], g * w[3]),
+        ]
+    }
+}
+
 impl Kernel for Gaussian {
     #[inline]
     fn w(&self, r2: f64) -> f64 {
@@ -105,6 +139,9 @@ pub struct Points {
     pub conc: Vec<f64>,
     /// Number of ice cells (indices below this are cells, at or above are coastal points).
     pub n_cells: usize,
+    /// Per generator, the stress stencil's [`Gaussian::stencil_factor`] of x and of y; empty
+    /// when not computed (then every pair takes its own exponentials).
+    pub stencil: Vec<[f64; 2]>,
 }
 
 impl Points {
@@ -302,6 +339,33 @@ pub fn apply_correction(m: [f64; 4], g: [f64; 2]) -> [f64; 2] {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The factored four-point stencil (one exponential per pair, two per-point factors)
+    /// gives the direct stencil's values to rounding, across the Arctic plane.
+    #[test]
+    fn factored_stencil_matches_the_direct_one() {
+        let k = Gaussian::new(KernelKind::Gaussian, 150e3);
+        let d = 25e3;
+        let mut worst: f64 = 0.0;
+        for n in 0..2000 {
+            let (xi, yi) = (-3.5e6 + 3.3e3 * n as f64, 3.1e6 - 2.9e3 * n as f64);
+            let (xk, yk) = (
+                xi + 97e3 * (n as f64 * 0.37).sin(),
+                yi - 130e3 * (n as f64 * 0.11).cos(),
+            );
+            let f = |s: f64| k.stencil_factor(d, s).unwrap();
+            let (fx, fy) = (f(xk) / f(xi), f(yk) / f(yi));
+            let a = k.w_grad_cross(xi - xk, yi - yk, d);
+            let b = k.w_grad_cross_factored(xi - xk, yi - yk, d, fx, fy);
+            for (p, q) in a.iter().zip(&b) {
+                worst = worst
+                    .max((p.0 / q.0 - 1.0).abs())
+                    .max((p.1 / q.1 - 1.0).abs());
+            }
+        }
+        assert!(worst < 1e-13, "{worst:e}");
+        assert!(k.stencil_factor(d, 1e12).is_none());
+    }
 
     fn lattice(n: usize, dx: f64) -> Points {
         let mut p = Points::default();
