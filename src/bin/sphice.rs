@@ -1,9 +1,9 @@
 //! The `sphice` command line: a thin layer over the library.
 
 use std::io::IsTerminal;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use sphice::config::DAY_S;
@@ -38,6 +38,20 @@ enum Command {
         /// Run only this many days from the start.
         #[arg(long)]
         days: Option<f64>,
+    },
+    /// Time the fixed performance case: 30 days of arctic-2024 (sub-steps, rhs evaluations, ns
+    /// per cell per rhs evaluation, wall seconds per model-year), and the rhs cost per cell on
+    /// box lattices of 676 to 40 000 cells. Prints a table and writes bench.json.
+    Bench {
+        /// Model days of the Arctic case.
+        #[arg(long, default_value_t = 30.0)]
+        days: f64,
+        /// Skip the synthetic lattices.
+        #[arg(long)]
+        no_lattices: bool,
+        /// Where to write the JSON summary.
+        #[arg(long, default_value = "out/bench.json")]
+        out: PathBuf,
     },
     /// Draw a picture of a run directory.
     Plot {
@@ -337,6 +351,48 @@ impl Callback for Progress {
     }
 }
 
+fn bench(days: f64, lattices: bool, out: &Path) -> Result<()> {
+    let total = (days * DAY_S / 43200.0).ceil() as usize;
+    let mut progress = Progress::new(total);
+    let b = sphice::bench::run(days, lattices, &mut |sim| {
+        progress.call(sim).ok();
+    })?;
+    if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    }
+    sphice::io::write_json(out, &b)?;
+    let f = |k: &str| b[k].as_f64().unwrap_or(f64::NAN);
+    println!(
+        "sphice bench: {}, {} threads",
+        b["case"].as_str().unwrap_or(""),
+        b["threads"]
+    );
+    println!(
+        "  sub-steps {} accepted, {} rejected; {} rhs evaluations; {} -> {} cells",
+        b["substeps_accepted"],
+        b["substeps_rejected"],
+        b["rhs_evaluations"],
+        b["cells_start"],
+        b["cells_end"]
+    );
+    println!(
+        "  wall {:.1} s = {:.0} s per model-year; rhs {:.0} ns per cell (initial state), {:.0} ns per cell per rhs over the run",
+        f("wall_seconds"),
+        f("wall_seconds_per_model_year"),
+        f("rhs_ns_per_cell_initial"),
+        f("run_ns_per_cell_per_rhs")
+    );
+    for l in b["lattices"].as_array().into_iter().flatten() {
+        println!(
+            "  box lattice {:>6} cells: rhs {:.0} ns per cell",
+            l["cells"],
+            l["rhs_ns_per_cell"].as_f64().unwrap_or(f64::NAN)
+        );
+    }
+    println!("  written to {}", out.display());
+    Ok(())
+}
+
 fn run(
     scenario_spec: &str,
     out: Option<PathBuf>,
@@ -553,6 +609,11 @@ fn main() {
                 eprintln!("[sphice] wrote {}", out.display());
             })
         }
+        Some(Command::Bench {
+            days,
+            no_lattices,
+            out,
+        }) => bench(days, !no_lattices, &out),
         Some(Command::Config { scenario, set }) => scenario::load(&scenario, &set)
             .and_then(|c| c.to_toml())
             .map(|t| print!("{t}")),

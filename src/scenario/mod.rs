@@ -93,6 +93,25 @@ fn load_table(spec: &str, dir: &Path, depth: usize) -> Result<(toml::Table, Stri
     Ok((merged, origin))
 }
 
+/// The `box` scenario on an `n` × `n` lattice at its 40-km spacing, the basin grown to fit
+/// (n · 40 km square): the synthetic cases of the benchmarks and of `sphice bench`'s scaling.
+pub fn box_lattice(n: usize, days: f64) -> Result<Config> {
+    let base = load("box", &[])?;
+    let side = n as f64 * base.grid.dx_m;
+    let mut cfg = load(
+        "box",
+        &[
+            format!("grid.nx={n}"),
+            format!("grid.ny={n}"),
+            format!("domain.xmax_m={side:.1}"),
+            format!("domain.ymax_m={side:.1}"),
+        ],
+    )?;
+    cfg.scenario.name = format!("box-{n}x{n}");
+    cfg.set_days(days)?;
+    Ok(cfg)
+}
+
 /// Everything a run starts from.
 pub struct Initial {
     /// The ice cells.

@@ -16,7 +16,7 @@ use crate::config::{Config, format_time};
 use crate::dynamics::{CellSystem, Dynamics, shepard_at};
 use crate::geo::domain;
 use crate::integrate::rkc::{Rkc, RkcOptions};
-use crate::integrate::{IntegrateError, Integrator, Rkf45, Rkf45Options, StepStats};
+use crate::integrate::{IntegrateError, Integrator, OdeSystem, Rkf45, Rkf45Options, StepStats};
 use crate::io::trajectories::{Snapshot, TrajectoryMeta, TrajectoryWriter};
 use crate::io::{write_atomic, write_json};
 use crate::scenario;
@@ -251,6 +251,25 @@ impl Simulation {
         let mut pts = Points::default();
         self.dynamics.points(&self.cells, &y, &mut pts);
         pts
+    }
+
+    /// One right-hand-side evaluation of the cell system at the present state and time, into
+    /// `dydt` (x, y, u, v derivatives per cell), as a sub-step of the integrator makes it
+    /// (for benchmarks and diagnostics; the state is not changed).
+    pub fn evaluate_rhs(&mut self, dydt: &mut Vec<f64>) {
+        self.cells.pack(&mut self.y);
+        dydt.resize(self.y.len(), 0.0);
+        let coast_clear = CellSystem::coast_clearances(&self.dynamics, &self.cells);
+        let mut sources = [0.0; 2];
+        let sys = CellSystem {
+            dynamics: &self.dynamics,
+            cells: &mut self.cells,
+            neighbours: &self.neighbours,
+            scratch: Points::default(),
+            volume_sources: &mut sources,
+            coast_clear,
+        };
+        sys.rhs(self.t, &self.y, dydt);
     }
 
     /// Rebuild the neighbour lists from the present positions.

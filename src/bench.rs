@@ -1,0 +1,82 @@
+//! The fixed performance case of `sphice bench` (issue 9): a 30-day run of the standard Arctic
+//! case timed end to end, the cost of one right-hand-side evaluation per cell on its initial
+//! state, and the same per-cell cost on synthetic box lattices of about 650 to 40 000 cells.
+//! `cargo bench` (benches/engine.rs) times the parts one by one.
+
+use std::time::Instant;
+
+use anyhow::Result;
+use serde_json::json;
+
+use crate::config::DAY_S;
+use crate::scenario;
+use crate::simulation::Simulation;
+
+/// Sides of the synthetic lattices (26² ≈ 650 … 200² = 40 000 cells).
+pub const LATTICE_SIDES: [usize; 4] = [26, 51, 100, 200];
+
+/// Median wall time of one rhs evaluation of `sim` over `n` evaluations, in ns per cell.
+pub fn rhs_ns_per_cell(sim: &mut Simulation, n: usize) -> f64 {
+    let mut d = Vec::new();
+    sim.evaluate_rhs(&mut d); // warm the buffers
+    let mut times: Vec<f64> = (0..n.max(1))
+        .map(|_| {
+            let t = Instant::now();
+            sim.evaluate_rhs(&mut d);
+            t.elapsed().as_secs_f64()
+        })
+        .collect();
+    times.sort_by(f64::total_cmp);
+    times[times.len() / 2] * 1e9 / sim.cells.len().max(1) as f64
+}
+
+/// Run the benchmark: `days` of `arctic-2024` from its start, then the rhs costs (and the
+/// lattices' when `lattices`). `progress` is told each finished full step.
+pub fn run(
+    days: f64,
+    lattices: bool,
+    progress: &mut dyn FnMut(&Simulation),
+) -> Result<serde_json::Value> {
+    let mut cfg = scenario::load(scenario::DEFAULT, &[])?;
+    cfg.set_days(days)?;
+    let mut sim = Simulation::new(cfg.clone())?;
+    let rhs_arctic = rhs_ns_per_cell(&mut sim, 200);
+    let cells_start = sim.cells.len();
+    let wall = Instant::now();
+    let mut cell_steps = 0usize;
+    while !sim.finished() {
+        sim.full_step()?;
+        cell_steps += sim.cells.len();
+        progress(&sim);
+    }
+    let wall_s = wall.elapsed().as_secs_f64();
+    let mean_cells = cell_steps as f64 / sim.steps.len().max(1) as f64;
+    let rhs = sim.stats.rhs_evals as f64;
+    let mut scaling = vec![];
+    if lattices {
+        for n in LATTICE_SIDES {
+            let mut s = Simulation::new(scenario::box_lattice(n, 0.5)?)?;
+            let reps = (2_000_000 / (n * n)).clamp(10, 200);
+            scaling.push(json!({
+                "cells": s.cells.len(),
+                "rhs_ns_per_cell": rhs_ns_per_cell(&mut s, reps),
+            }));
+        }
+    }
+    Ok(json!({
+        "case": format!("{} from {}, {days} days", scenario::DEFAULT, cfg.time.start),
+        "model_days": sim.t / DAY_S,
+        "cells_start": cells_start,
+        "cells_end": sim.cells.len(),
+        "substeps_accepted": sim.stats.accepted,
+        "substeps_rejected": sim.stats.rejected,
+        "rhs_evaluations": sim.stats.rhs_evals,
+        "wall_seconds": wall_s,
+        "wall_seconds_per_model_year": wall_s * 365.25 * DAY_S / sim.t.max(1.0),
+        "rhs_ns_per_cell_initial": rhs_arctic,
+        "run_ns_per_cell_per_rhs": wall_s * 1e9 / (rhs * mean_cells).max(1.0),
+        "lattices": scaling,
+        "threads": rayon::current_num_threads(),
+        "sphice_version": crate::VERSION,
+    }))
+}
