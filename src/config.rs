@@ -50,6 +50,29 @@ pub struct Config {
     pub output: OutputConfig,
     /// Source-region tags of the cells.
     pub tracing: TracingConfig,
+    /// Checks after every full step that stop a run going wrong.
+    pub watchdog: WatchdogConfig,
+}
+
+/// The watchdog (issue 10): after every full step the run stops, with a diagnostic of the
+/// culprit cell and a `crash-state.nc`, on a non-finite value, a cell faster than
+/// `max_speed_ms`, or an accepted sub-step shorter than `min_substep_s`.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct WatchdogConfig {
+    /// Largest believable ice speed, m/s **[DEC]** 2.
+    pub max_speed_ms: f64,
+    /// Shortest believable accepted sub-step, s (default `time.min_substep_s`).
+    pub min_substep_s: Option<f64>,
+}
+
+impl Default for WatchdogConfig {
+    fn default() -> Self {
+        Self {
+            max_speed_ms: 2.0,
+            min_substep_s: None,
+        }
+    }
 }
 
 /// A named region whose ice is traced: [lon, lat] vertices, edges straight in the plane.
@@ -796,13 +819,14 @@ pub struct CellsConfig {
     /// Distance to the nearest cell or coastal point beyond which a site gets a new cell, m
     /// **[DEC]** (default 0.75Δx).
     pub create_distance_m: Option<f64>,
-    /// A site gets a new cell only where the SPH ice fraction Σ a_k A_k W (eq 2, kernel L, cells
-    /// and coastal points, not normalised) is at most this **[DEC]** (default 0.6; 1 or more is
-    /// SPEC §9's distance rule alone: a compact lattice sums to about 1). A disordered,
-    /// compact pack has gaps wider than 0.75Δx without open water, and a new cell there would
-    /// add Δx² of ice that did not form. At L = 1.5Δx a cleared 3 × 3 block scores about 0.26
-    /// at its centre and 0.54 at its corners; one cell pushed 0.8Δx off its site leaves 0.97.
-    pub create_max_a: f64,
+    /// A site gets a new cell only where the SPH number density Σ Δx² W(r_k) of the cells (and
+    /// Σ a_c W of the coastal points) is at most this **[DEC]** (default 0.9; the initial
+    /// lattice sums to about 1, and 1.1 or more is SPEC §9's distance rule alone). A sheared,
+    /// disordered pack at the initial density has gaps wider than 0.75Δx; filling them drives
+    /// the cell count up without bound. At L = 1.5Δx a cleared 3 × 3 block scores about 0.26 at
+    /// its centre and 0.54 at its corners, one cell pushed 0.8Δx off its site leaves 0.97, and
+    /// a pack thinned to a spacing s scores (Δx/s)², so creation keeps the density near 0.9.
+    pub create_max_density: f64,
     /// Mean thickness of a new cell, m (Table 1 h_0: 0.1).
     pub h_new_m: f64,
     /// Compactness of a new cell **[DEC]** 1 (option h_new/h_lead = 0.2).
@@ -835,7 +859,7 @@ impl Default for CellsConfig {
             merge_rule: MergeRule::default(),
             create: true,
             create_distance_m: None,
-            create_max_a: 0.6,
+            create_max_density: 0.9,
             h_new_m: 0.1,
             a_new: 1.0,
             areas: AreaUpdate::default(),
@@ -976,6 +1000,7 @@ impl Config {
         fill(&mut self.physics.coast_force_rmin_m, 0.025 * dx);
         fill(&mut self.physics.coast_force_rcut_m, 2.0 * dx);
         fill(&mut self.cells.create_distance_m, 0.75 * dx);
+        fill(&mut self.watchdog.min_substep_s, self.time.min_substep_s);
         if let IceInit::Gridded {
             a_file: Some(_),
             a_var,
@@ -1107,6 +1132,8 @@ impl Config {
         opt("domain.stress_offset_m", d.stress_offset_m)?;
         opt("domain.merge_distance_m", d.merge_distance_m)?;
         opt("cells.create_distance_m", self.cells.create_distance_m)?;
+        opt("watchdog.min_substep_s", self.watchdog.min_substep_s)?;
+        positive("watchdog.max_speed_ms", self.watchdog.max_speed_ms)?;
         if d.kind == DomainKind::Box && !(d.xmax_m > d.xmin_m && d.ymax_m > d.ymin_m) {
             bail!(
                 "config keys `domain.xmin_m < domain.xmax_m` and `domain.ymin_m < domain.ymax_m` are required for a box domain"
@@ -1189,10 +1216,10 @@ impl Config {
         positive("thermo.h_lead_m", self.thermo.h_lead_m)?;
         nonneg("cells.remove_h_m", self.cells.remove_h_m)?;
         positive("cells.h_new_m", self.cells.h_new_m)?;
-        if !(self.cells.create_max_a >= 0.0 && self.cells.create_max_a.is_finite()) {
+        if !(self.cells.create_max_density >= 0.0 && self.cells.create_max_density.is_finite()) {
             bail!(
-                "config key `cells.create_max_a` must be a number >= 0, got {}",
-                self.cells.create_max_a
+                "config key `cells.create_max_density` must be a number >= 0, got {}",
+                self.cells.create_max_density
             );
         }
         if !(self.cells.a_new > 0.0 && self.cells.a_new <= 1.0) {

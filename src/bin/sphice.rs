@@ -10,7 +10,10 @@ use sphice::config::DAY_S;
 use sphice::geo::coastline::Coastline;
 use sphice::io::write_atomic;
 use sphice::scenario;
-use sphice::simulation::{Callback, Simulation, run_to_dir};
+use sphice::simulation::checkpoint::Checkpoint;
+use sphice::simulation::{Callback, RunFrom, RunOptions, Simulation, run_to_dir_with};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 #[derive(Parser)]
 #[command(
@@ -27,8 +30,9 @@ struct Cli {
 enum Command {
     /// Run a scenario (a TOML file, or a built-in name: arctic-2024, free-drift, box, mehlmann).
     Run {
-        /// Scenario file or built-in name.
-        scenario: String,
+        /// Scenario file or built-in name (not with --restart).
+        #[arg(required_unless_present = "restart")]
+        scenario: Option<String>,
         /// Output directory (default: out/SCENARIO-NAME).
         #[arg(long)]
         out: Option<PathBuf>,
@@ -38,6 +42,14 @@ enum Command {
         /// Run only this many days from the start.
         #[arg(long)]
         days: Option<f64>,
+        /// Write a restart file every this much model time (e.g. 30d, 12h); the last two are
+        /// kept in the output directory.
+        #[arg(long, value_name = "DURATION")]
+        checkpoint_every: Option<String>,
+        /// Continue a run from a restart file (checkpoint-d*.bin); the output directory
+        /// defaults to the file's.
+        #[arg(long, value_name = "FILE", conflicts_with_all = ["scenario", "set", "days"])]
+        restart: Option<PathBuf>,
     },
     /// Time the fixed performance case: 30 days of arctic-2024 (sub-steps, rhs evaluations, ns
     /// per cell per rhs evaluation, wall seconds per model-year), and the rhs cost per cell on
@@ -301,6 +313,13 @@ struct Progress {
 }
 
 impl Progress {
+    /// Count `done` full steps as already made (a restarted run).
+    fn skip(&mut self, done: usize) {
+        if let Some(b) = &self.bar {
+            b.set_position(done as u64);
+        }
+    }
+
     fn new(total: usize) -> Self {
         let bar = std::io::stderr().is_terminal().then(|| {
             let b = ProgressBar::new(total as u64);
@@ -393,22 +412,48 @@ fn bench(days: f64, lattices: bool, out: &Path) -> Result<()> {
     Ok(())
 }
 
+/// A flag set by SIGINT or SIGTERM: the run finishes its full step, saves a checkpoint and
+/// stops. A second signal aborts at once.
+fn stop_on_signal() -> Result<Arc<AtomicBool>> {
+    let flag = Arc::new(AtomicBool::new(false));
+    let f = flag.clone();
+    ctrlc::set_handler(move || {
+        if f.swap(true, Ordering::SeqCst) {
+            eprintln!("\n[sphice] second interrupt: aborting without a checkpoint");
+            std::process::exit(130);
+        }
+        eprintln!(
+            "\n[sphice] interrupt: finishing the current full step, then saving a checkpoint (interrupt again to abort)"
+        );
+    })
+    .context("cannot install the SIGINT/SIGTERM handler")?;
+    Ok(flag)
+}
+
 fn run(
     scenario_spec: &str,
     out: Option<PathBuf>,
     set: Vec<String>,
     days: Option<f64>,
+    opts: &RunOptions,
 ) -> Result<PathBuf> {
     let mut cfg = scenario::load(scenario_spec, &set)?;
     let out = out.unwrap_or_else(|| PathBuf::from("out").join(&cfg.scenario.name));
     if let Some(d) = days {
         cfg.set_days(d)?;
     }
-    run_config(cfg, &out)?;
+    run_from(RunFrom::Start(cfg), &out, opts)?;
     Ok(out)
 }
 
-fn run_config(cfg: sphice::config::Config, out: &std::path::Path) -> Result<()> {
+fn run_from(from: RunFrom, out: &Path, opts: &RunOptions) -> Result<()> {
+    let (cfg, done) = match &from {
+        RunFrom::Start(cfg) => (cfg.clone(), 0),
+        RunFrom::Checkpoint(ck) => {
+            let sim = Simulation::from_checkpoint(ck)?;
+            (sim.cfg.clone(), sim.steps.len())
+        }
+    };
     let total = Simulation::new(cfg.clone())?.n_full_steps();
     let history = std::env::args().collect::<Vec<_>>().join(" ");
     eprintln!(
@@ -419,7 +464,8 @@ fn run_config(cfg: sphice::config::Config, out: &std::path::Path) -> Result<()> 
         out.display()
     );
     let mut progress = Progress::new(total);
-    let s = run_to_dir(cfg, out, &history, &mut [&mut progress])?;
+    progress.skip(done);
+    let s = run_to_dir_with(from, out, &history, &mut [&mut progress], opts)?;
     eprintln!(
         "[sphice] done: {:.2} model days, {} sub-steps ({} rejected), {} rhs evaluations, {:.2} s wall; outputs in {}",
         s["model_days"].as_f64().unwrap_or(0.0),
@@ -459,14 +505,17 @@ fn validate(
         let dir = run_dir.join("free-drift");
         let same = sphice::config::Config::load(&dir.join("config.toml"), &[])
             .is_ok_and(|c| c == fd_cfg)
-            && dir.join("run.json").exists();
+            && std::fs::read_to_string(dir.join("run.json"))
+                .ok()
+                .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+                .is_some_and(|j| j["status"] == "complete");
         if same {
             eprintln!("[sphice] free-drift baseline: reusing {}", dir.display());
         } else {
             eprintln!(
                 "[sphice] free-drift baseline: running the same configuration with the internal stress off"
             );
-            run_config(fd_cfg, &dir)?;
+            run_from(RunFrom::Start(fd_cfg), &dir, &RunOptions::default())?;
         }
         Some(dir)
     };
@@ -498,7 +547,40 @@ fn main() {
             out,
             set,
             days,
-        }) => run(&scenario, out, set, days).map(|_| ()),
+            checkpoint_every,
+            restart,
+        }) => (|| {
+            let opts = RunOptions {
+                checkpoint_every_s: checkpoint_every
+                    .as_deref()
+                    .map(sphice::simulation::checkpoint::parse_duration)
+                    .transpose()
+                    .context("--checkpoint-every")?,
+                stop: Some(stop_on_signal()?),
+            };
+            match restart {
+                Some(file) => {
+                    let ck = Checkpoint::read(&file)?;
+                    let out = out.unwrap_or_else(|| {
+                        file.parent().map_or(PathBuf::from("."), Path::to_path_buf)
+                    });
+                    eprintln!(
+                        "[sphice] restarting from {} at model day {:.1}",
+                        file.display(),
+                        ck.t / DAY_S
+                    );
+                    run_from(RunFrom::Checkpoint(Box::new(ck)), &out, &opts)
+                }
+                None => run(
+                    scenario.as_deref().unwrap_or_default(),
+                    out,
+                    set,
+                    days,
+                    &opts,
+                )
+                .map(|_| ()),
+            }
+        })(),
         Some(Command::Validate {
             run_dir,
             buoys,
@@ -622,11 +704,24 @@ fn main() {
                 "[sphice] no command given: running the default scenario `{}` (see `sphice --help`)",
                 scenario::DEFAULT
             );
-            run(scenario::DEFAULT, None, vec![], None)
-                .and_then(|dir| validate(&dir, &[], None, false))
+            run(
+                scenario::DEFAULT,
+                None,
+                vec![],
+                None,
+                &RunOptions {
+                    stop: stop_on_signal().ok(),
+                    ..Default::default()
+                },
+            )
+            .and_then(|dir| validate(&dir, &[], None, false))
         }
     };
     if let Err(e) = result {
+        if let Some(i) = e.downcast_ref::<sphice::simulation::Interrupted>() {
+            eprintln!("[sphice] {i}");
+            std::process::exit(130);
+        }
         eprintln!("error: {e:#}");
         std::process::exit(1);
     }

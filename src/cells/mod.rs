@@ -5,7 +5,7 @@
 pub mod voronoi;
 
 /// All moving ice cells.
-#[derive(Debug, Clone, Default, PartialEq)]
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Cells {
     /// Stable cell ids.
     pub id: Vec<u64>,
@@ -32,7 +32,7 @@ pub struct Cells {
 /// The origin of a cell's ice: when and where the cell was made, and the area fractions of its
 /// ice by source region (the configured regions in order, then "elsewhere"; empty when no
 /// regions are configured).
-#[derive(Debug, Clone, Default, PartialEq)]
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Origin {
     /// Creation time, s since the run start.
     pub time_s: f64,

@@ -135,7 +135,7 @@ pub enum StepControl {
 }
 
 /// Step statistics accumulated over one or more calls of [`Rkf45::integrate`].
-#[derive(Debug, Clone, Default, PartialEq)]
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct StepStats {
     /// Number of accepted sub-steps.
     pub accepted: u64,
@@ -327,6 +327,17 @@ impl Rkf45 {
             stage: Vec::new(),
             e_prev: 1.0,
         }
+    }
+
+    /// The controller's memory between calls: the proposed step size and the last accepted
+    /// step's error ratio (for checkpoints).
+    pub fn controller_state(&self) -> [f64; 2] {
+        [self.h, self.e_prev]
+    }
+
+    /// Restore [`Rkf45::controller_state`].
+    pub fn set_controller_state(&mut self, s: [f64; 2]) {
+        [self.h, self.e_prev] = s;
     }
 
     /// The options this integrator was created with.

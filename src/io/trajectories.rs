@@ -206,6 +206,11 @@ impl TrajectoryWriter {
         }
     }
 
+    /// The global metadata.
+    pub fn meta(&self) -> &TrajectoryMeta {
+        &self.meta
+    }
+
     /// Appends one snapshot.
     ///
     /// # Errors

@@ -3,10 +3,12 @@
 //! [`run_to_dir`], which runs a configuration and writes `config.toml`, `trajectories.nc` and
 //! `run.json` into an output directory.
 
+pub mod checkpoint;
+
 use std::path::Path;
 use std::time::Instant;
 
-use anyhow::{Context, Result};
+use anyhow::{Context, Result, bail};
 use rayon::prelude::*;
 use serde_json::json;
 
@@ -23,7 +25,7 @@ use crate::scenario;
 use crate::sph::{Gaussian, Include, NeighbourLists, Points, interpolate};
 
 /// Sub-step counts of one full step.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct FullStepInfo {
     /// Time at the end of the full step, s since start.
     pub t_end: f64,
@@ -55,7 +57,7 @@ pub struct FullStepInfo {
 /// The ice volume budget of a run, m³: every change of Σ a·h by its process. The sources, the
 /// h ≥ 0 clip, export, melt removal and creation are counted where they happen; smoothing,
 /// merging and the area reset are measured as the change across their step.
-#[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct VolumeBudget {
     /// Thermodynamic sources Σ a·S_h·δt.
     pub sources_m3: f64,
@@ -106,7 +108,7 @@ impl VolumeBudget {
 }
 
 /// Ice that left the domain through one open boundary.
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Export {
     /// Boundary name.
     pub name: String,
@@ -335,16 +337,7 @@ impl Simulation {
                         IntegrateError::StepSizeUnderflow { component, .. } => {
                             let i = component / 4;
                             let what = ["x", "y", "u", "v"][component % 4];
-                            let c = &self.cells;
-                            let (lat, lon) = self
-                                .dynamics
-                                .projection
-                                .to_latlon(self.y[4 * i], self.y[4 * i + 1]);
-                            format!(
-                                "; the worst error is in {what} of cell {} at ({:.0} m, {:.0} m) = {lat:.2}°N {lon:.2}°E, u = ({:.3}, {:.3}) m/s, h = {:.2} m, A = {:.3}, area = {:.0} km²; {}",
-                                c.id[i], self.y[4 * i], self.y[4 * i + 1], self.y[4 * i + 2], self.y[4 * i + 3], c.h[i], c.conc[i], c.area[i] / 1e6,
-                                self.force_report(t0, i)
-                            )
+                            format!("; the worst error is in {what} of {}", self.cell_report(t0, i))
                         }
                         _ => String::new(),
                     };
@@ -419,14 +412,44 @@ impl Simulation {
         Ok(())
     }
 
-    /// The momentum terms of cell `i` at the last accepted state `self.y` (N/m²), with its
-    /// nearest neighbours, for failure diagnostics.
-    fn force_report(&self, t: f64, i: usize) -> String {
+    /// A diagnostic of cell `i` at time `t` (s since the start) in its present state: id,
+    /// position, velocity, ice, every momentum term (N/m²) and its nearest neighbours.
+    pub fn cell_report(&self, t: f64, i: usize) -> String {
+        let mut y = vec![];
+        self.cells.pack(&mut y);
         let mut pts = Points::default();
-        self.dynamics.points(&self.cells, &self.y, &mut pts);
+        self.dynamics.points(&self.cells, &y, &mut pts);
+        let c = &self.cells;
+        let (lat, lon) = self.dynamics.projection.to_latlon(c.x[i], c.y[i]);
+        let when = crate::config::format_time(
+            self.cfg.start() + chrono::Duration::milliseconds((t * 1e3).round() as i64),
+        );
         let nb = self.neighbours.of(i);
-        let tm = self.dynamics.terms(t, i, nb, &pts);
+        let tm = (!nb.is_empty()).then(|| self.dynamics.terms(t, i, nb, &pts));
         let v = |f: [f64; 2]| format!("({:.3e}, {:.3e})", f[0], f[1]);
+        let forces = tm.map_or("no neighbour list".into(), |tm| {
+            let m = self.cfg.physics.rho_ice * c.h[i].max(self.cfg.physics.h_min_m);
+            let coriolis = [tm.f * c.v[i] * m, -tm.f * c.u[i] * m];
+            let terms = [
+                ("air", tm.air),
+                ("water", tm.water),
+                ("stress divergence", tm.stress_div),
+                ("coast", tm.coast),
+                ("Coriolis", coriolis),
+            ];
+            let largest = terms
+                .iter()
+                .max_by(|a, b| a.1[0].hypot(a.1[1]).total_cmp(&b.1[0].hypot(b.1[1])))
+                .map_or("", |t| t.0);
+            format!(
+                "forces (N/m²): air {}, water {}, stress divergence {}, coast {}, Coriolis {}; largest term: {largest}",
+                v(tm.air),
+                v(tm.water),
+                v(tm.stress_div),
+                v(tm.coast),
+                v(coriolis)
+            )
+        });
         let near: Vec<String> = nb
             .iter()
             .skip(1)
@@ -435,24 +458,72 @@ impl Simulation {
                 let k = k as usize;
                 let d = (pts.x[k] - pts.x[i]).hypot(pts.y[k] - pts.y[i]) / 1e3;
                 if k < pts.n_cells {
-                    format!(
-                        "cell {} at {d:.1} km (h {:.2} m)",
-                        self.cells.id[k], pts.h[k]
-                    )
+                    format!("cell {} at {d:.1} km (h {:.2} m)", c.id[k], pts.h[k])
                 } else {
                     format!("coastal point at {d:.1} km")
                 }
             })
             .collect();
         format!(
-            "forces: air {}, water {}, stress divergence {}, coast {}, Coriolis f = {:.3e} /s; nearest: {}",
-            v(tm.air),
-            v(tm.water),
-            v(tm.stress_div),
-            v(tm.coast),
-            tm.f,
+            "cell {} at {when} (day {:.2}): ({:.0} m, {:.0} m) = {lat:.2}°N {lon:.2}°E, u = ({:.3}, {:.3}) m/s, h = {:.3} m, A = {:.3}, area = {:.0} km²; {forces}; nearest: {}",
+            c.id[i],
+            t / crate::config::DAY_S,
+            c.x[i],
+            c.y[i],
+            c.u[i],
+            c.v[i],
+            c.h[i],
+            c.conc[i],
+            c.area[i] / 1e6,
             near.join(", ")
         )
+    }
+
+    /// The watchdog (issue 10): after a full step, fail with a [`Simulation::cell_report`] of
+    /// the culprit on a non-finite value, a cell faster than `watchdog.max_speed_ms`, or an
+    /// accepted sub-step in the step shorter than `watchdog.min_substep_s`.
+    pub fn watchdog(&self) -> Result<()> {
+        let w = &self.cfg.watchdog;
+        let c = &self.cells;
+        for i in 0..c.len() {
+            let vals = [c.x[i], c.y[i], c.u[i], c.v[i], c.h[i], c.conc[i], c.area[i]];
+            if let Some(k) = vals.iter().position(|v| !v.is_finite()) {
+                let name = ["x", "y", "u", "v", "h", "A", "area"][k];
+                bail!(
+                    "watchdog: {name} is not finite; {}",
+                    self.cell_report(self.t, i)
+                );
+            }
+        }
+        let fastest =
+            (0..c.len()).max_by(|&a, &b| c.u[a].hypot(c.v[a]).total_cmp(&c.u[b].hypot(c.v[b])));
+        if let Some(i) = fastest {
+            let speed = c.u[i].hypot(c.v[i]);
+            if speed > w.max_speed_ms {
+                bail!(
+                    "watchdog: speed {speed:.3} m/s is above watchdog.max_speed_ms = {}; {}",
+                    w.max_speed_ms,
+                    self.cell_report(self.t, i)
+                );
+            }
+        }
+        let min_sub = w.min_substep_s.expect("resolved");
+        let last = self.steps.last().map_or(0, |s| s.accepted as usize);
+        let sub = &self.stats.substeps;
+        let shortest = sub[sub.len().saturating_sub(last)..]
+            .iter()
+            .copied()
+            .fold(f64::INFINITY, f64::min);
+        if shortest < min_sub {
+            let at = fastest.map_or(String::new(), |i| {
+                format!("; the fastest cell is {}", self.cell_report(self.t, i))
+            });
+            bail!(
+                "watchdog: an accepted sub-step of {shortest:.3e} s in the full step to day {:.2} is below watchdog.min_substep_s = {min_sub} s{at}",
+                self.t / crate::config::DAY_S
+            );
+        }
+        Ok(())
     }
 
     /// Remove the cells that have left the domain polygon, booking their ice as export through
@@ -572,19 +643,19 @@ impl Simulation {
         let kern = Gaussian::new(self.cfg.sph.kernel, l);
         let dx = self.cfg.grid.dx_m;
         let (h, a) = (self.cfg.cells.h_new_m, self.cfg.cells.a_new);
-        let max_a = self.cfg.cells.create_max_a;
-        let coast_a = self.cfg.physics.coast_a * self.cfg.domain.coast_area_m2.expect("resolved");
+        let max_density = self.cfg.cells.create_max_density;
+        let coast_a = self.cfg.domain.coast_area_m2.expect("resolved");
         let kw = |p: [f64; 2], x: f64, y: f64| {
             let r2 = (x - p[0]).powi(2) + (y - p[1]).powi(2);
             (r2 < 9.0 * l * l).then(|| crate::sph::Kernel::w(&kern, r2))
         };
-        // the un-normalised SPH ice fraction Σ a A W of cells and coastal points (eq 2) at
-        // each site, before any new cell: it counts the ice that is there, whatever the cells'
-        // areas, so a gap in a compact pack scores high and a cleared region low
+        // the SPH number density of cells (each counted as Δx²) and coastal points (as their
+        // area) at each site, before any new cell: about 1 on the initial lattice, so a gap in
+        // a pack of the initial density scores high and a cleared or thinned region low
         let c = &self.cells;
-        let ice_fraction = |p: [f64; 2]| {
+        let density = |p: [f64; 2]| {
             let cells: f64 = (0..c.len())
-                .filter_map(|j| kw(p, c.x[j], c.y[j]).map(|w| c.area[j] * c.conc[j] * w))
+                .filter_map(|j| kw(p, c.x[j], c.y[j]).map(|w| dx * dx * w))
                 .sum();
             let coast: f64 = (basin.coast_x.iter().zip(&basin.coast_y))
                 .filter_map(|(&x, &y)| kw(p, x, y).map(|w| coast_a * w))
@@ -593,7 +664,7 @@ impl Simulation {
         };
         let new: Vec<[f64; 2]> = new
             .into_iter()
-            .filter(|&p| ice_fraction(p) <= max_a)
+            .filter(|&p| density(p) <= max_density)
             .collect();
         for p in new {
             // Shepard-normalised SPH velocity of the cells within 3L
@@ -733,6 +804,7 @@ impl Simulation {
         }
         while !self.finished() {
             self.full_step()?;
+            self.watchdog()?;
             for c in callbacks.iter_mut() {
                 c.call(self)?;
             }
@@ -923,20 +995,98 @@ pub fn summary(
     })
 }
 
+/// Where a run starts: a configuration's initial state, or a checkpoint.
+#[allow(clippy::large_enum_variant)] // made once per run
+pub enum RunFrom {
+    /// A fresh run of a resolved configuration.
+    Start(Config),
+    /// Continue from a restart file.
+    Checkpoint(Box<checkpoint::Checkpoint>),
+}
+
+/// Options of [`run_to_dir_with`].
+#[derive(Debug, Default, Clone)]
+pub struct RunOptions {
+    /// Write a checkpoint into the output directory every this many model seconds (the last
+    /// two are kept).
+    pub checkpoint_every_s: Option<f64>,
+    /// When set (by a SIGINT/SIGTERM handler), the run finishes its full step, writes a
+    /// checkpoint and valid outputs, and returns [`Interrupted`].
+    pub stop: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
+}
+
+/// A run stopped on request; its state is in `checkpoint`.
+#[derive(Debug, thiserror::Error)]
+#[error(
+    "interrupted at model day {day:.1}: the state is saved in {}; the outputs so far are in {}. Resume with: sphice run --restart {}",
+    checkpoint.display(),
+    out.display(),
+    checkpoint.display()
+)]
+pub struct Interrupted {
+    /// Model day reached.
+    pub day: f64,
+    /// The checkpoint written.
+    pub checkpoint: std::path::PathBuf,
+    /// The output directory.
+    pub out: std::path::PathBuf,
+}
+
 /// Run a configuration and write `config.toml`, `trajectories.nc`, `budget.csv` and `run.json`
-/// into `out`.
-/// `history` is recorded in the NetCDF file (the command line). Returns the run summary.
+/// into `out`. `history` is recorded in the NetCDF file (the command line). Returns the run
+/// summary.
 pub fn run_to_dir(
     cfg: Config,
     out: &Path,
     history: &str,
     callbacks: &mut [&mut dyn Callback],
 ) -> Result<serde_json::Value> {
+    run_to_dir_with(
+        RunFrom::Start(cfg),
+        out,
+        history,
+        callbacks,
+        &RunOptions::default(),
+    )
+}
+
+/// [`run_to_dir`] from a configuration or a checkpoint, with checkpoints and interruption.
+///
+/// A stale `run.json` and `crash-state.nc` are removed first, so a failed run leaves neither
+/// looking current. When the integrator or the [`Simulation::watchdog`] stops the run, the state
+/// at the end of the last good full step goes to `crash-state.nc` (one record in the
+/// trajectories layout, with the diagnostic as the global attribute `diagnostic`) and the error
+/// is returned. A restarted run's `trajectories.nc` starts at the checkpoint's time; its
+/// `run.json` and `budget.csv` cover the whole run.
+pub fn run_to_dir_with(
+    from: RunFrom,
+    out: &Path,
+    history: &str,
+    callbacks: &mut [&mut dyn Callback],
+    opts: &RunOptions,
+) -> Result<serde_json::Value> {
     std::fs::create_dir_all(out)
         .with_context(|| format!("cannot create output directory {}", out.display()))?;
-    write_atomic(&out.join("config.toml"), cfg.to_toml()?.as_bytes())?;
+    for stale in ["run.json", "crash-state.nc"] {
+        let p = out.join(stale);
+        if p.exists() {
+            std::fs::remove_file(&p).with_context(|| format!("cannot remove {}", p.display()))?;
+        }
+    }
     let wall = Instant::now();
-    let mut sim = Simulation::new(cfg)?;
+    let (mut sim, start) = match from {
+        RunFrom::Start(cfg) => {
+            let sim = Simulation::new(cfg)?;
+            let start = (sim.cells.len(), sim.cells.volume());
+            (sim, start)
+        }
+        RunFrom::Checkpoint(ck) => (
+            Simulation::from_checkpoint(&ck)?,
+            (ck.cells_start, ck.volume_start),
+        ),
+    };
+    let (cells_start, volume_start) = start;
+    write_atomic(&out.join("config.toml"), sim.cfg.to_toml()?.as_bytes())?;
     let basin = &sim.dynamics.basin;
     if basin.n_coast() > 0 {
         let proj = &sim.dynamics.projection;
@@ -947,8 +1097,6 @@ pub fn run_to_dir(
         let gj = domain::domain_geojson(basin, proj, &sim.cfg.domain.coastline);
         write_atomic(&out.join("domain.geojson"), gj.to_string().as_bytes())?;
     }
-    let cells_start = sim.cells.len();
-    let volume_start = sim.cells.volume();
     let meta = TrajectoryMeta {
         title: format!("sphice run: {}", sim.cfg.scenario.name),
         start_iso: format_time(sim.cfg.start()),
@@ -968,7 +1116,8 @@ pub fn run_to_dir(
         writer: TrajectoryWriter::new(meta),
     };
     let write_traj = sim.cfg.output.trajectories;
-    {
+    let crash_meta = traj.writer.meta().clone();
+    let outcome: Result<Option<std::path::PathBuf>> = (|| {
         let mut all: Vec<&mut dyn Callback> = Vec::with_capacity(callbacks.len() + 1);
         if write_traj {
             all.push(&mut traj);
@@ -976,10 +1125,81 @@ pub fn run_to_dir(
         for c in callbacks.iter_mut() {
             all.push(&mut **c);
         }
-        sim.run(&mut all)?;
-    }
+        for c in all.iter_mut() {
+            c.call(&sim)?;
+        }
+        let every = opts.checkpoint_every_s;
+        let next = |t: f64, dt: f64| ((t / dt + 1e-9).floor() + 1.0) * dt;
+        let mut next_ck = every.map(|dt| next(sim.t, dt));
+        while !sim.finished() {
+            sim.full_step()?;
+            sim.watchdog()?;
+            for c in all.iter_mut() {
+                c.call(&sim)?;
+            }
+            if let (Some(dt), Some(due)) = (every, next_ck)
+                && sim.t >= due - 1e-6
+                && !sim.finished()
+            {
+                let path = out.join(checkpoint::Checkpoint::file_name(sim.t));
+                sim.checkpoint(cells_start, volume_start)?.write(&path)?;
+                checkpoint::prune(out, 2)?;
+                next_ck = Some(next(sim.t, dt));
+            }
+            let stop = opts
+                .stop
+                .as_ref()
+                .is_some_and(|s| s.load(std::sync::atomic::Ordering::SeqCst));
+            if stop && !sim.finished() {
+                let path = out.join(checkpoint::Checkpoint::file_name(sim.t));
+                sim.checkpoint(cells_start, volume_start)?.write(&path)?;
+                return Ok(Some(path));
+            }
+        }
+        Ok(None)
+    })();
+    let interrupted = match outcome {
+        Ok(i) => i,
+        Err(e) => {
+            let mut meta = crash_meta;
+            meta.title = format!("sphice crash state: {}", sim.cfg.scenario.name);
+            meta.extra.push(("diagnostic".into(), format!("{e:#}")));
+            let mut w = TrajectoryWriter::new(meta);
+            let path = out.join("crash-state.nc");
+            let saved = w.push(sim.snapshot()).and_then(|_| w.write(&path));
+            return Err(match saved {
+                Ok(()) => e.context(format!(
+                    "the run stopped at model day {:.2}; the state after the last good full step is in {}",
+                    sim.t / crate::config::DAY_S,
+                    path.display()
+                )),
+                Err(w) => e.context(format!("(and writing {} failed: {w:#})", path.display())),
+            });
+        }
+    };
     if write_traj {
         traj.writer.write(&out.join("trajectories.nc"))?;
+    }
+    if let Some(checkpoint) = interrupted {
+        let mut s = summary(
+            &sim,
+            wall.elapsed().as_secs_f64(),
+            cells_start,
+            volume_start,
+        );
+        s["status"] = json!("interrupted");
+        s["resume"] = json!(format!("sphice run --restart {}", checkpoint.display()));
+        write_atomic(
+            &out.join("budget.csv"),
+            budget_csv(&sim, volume_start).as_bytes(),
+        )?;
+        write_json(&out.join("run.json"), &s)?;
+        return Err(Interrupted {
+            day: sim.t / crate::config::DAY_S,
+            checkpoint,
+            out: out.to_path_buf(),
+        }
+        .into());
     }
     if let Some(spacing) = sim.cfg.output.grid_spacing_m {
         let t = crate::io::trajectories::Trajectories::read(&out.join("trajectories.nc"))?;
@@ -997,12 +1217,13 @@ pub fn run_to_dir(
             ),
         )?;
     }
-    let s = summary(
+    let mut s = summary(
         &sim,
         wall.elapsed().as_secs_f64(),
         cells_start,
         volume_start,
     );
+    s["status"] = json!("complete");
     write_atomic(
         &out.join("budget.csv"),
         budget_csv(&sim, volume_start).as_bytes(),
@@ -1170,11 +1391,11 @@ mod tests {
         assert_eq!(summer.created.cells, 0);
     }
 
-    /// A gap without open water: one cell of a compact lattice pushed 0.8Δx aside leaves its
-    /// site more than 0.75Δx from every cell, but all the ice is still there (SPH ice fraction
-    /// ≈ 0.97), so no cell forms; SPEC §9's distance rule alone (`create_max_a` ≥ 1) would make
-    /// one. This was the source of the creation run-away in the two-year FNOC run (697 → 1039
-    /// cells).
+    /// A gap in a pack of the initial density: one cell of the lattice pushed 0.8Δx aside
+    /// leaves its site more than 0.75Δx from every cell, but the cells are as dense as ever
+    /// (SPH number density ≈ 0.97), so no cell forms; SPEC §9's distance rule alone
+    /// (`create_max_density` ≥ 1.1) makes one. Such gaps drove the creation run-away of the
+    /// two-year FNOC run (697 → 1039 cells).
     #[test]
     fn no_new_cell_in_a_gap_of_a_compact_pack() {
         let gap = |max_a: f64| {
@@ -1184,7 +1405,7 @@ mod tests {
                     "thermo.sources=\"growth-table\"".into(),
                     "time.start=\"2001-01-01\"".into(),
                     "time.end=\"2001-01-05\"".into(),
-                    format!("cells.create_max_a={max_a}"),
+                    format!("cells.create_max_density={max_a}"),
                 ],
             )
             .unwrap();
@@ -1196,8 +1417,8 @@ mod tests {
             sim.create_cells();
             sim.created.cells
         };
-        assert_eq!(gap(0.6), 0);
-        assert_eq!(gap(1.0), 1);
+        assert_eq!(gap(0.9), 0);
+        assert_eq!(gap(1.1), 1);
     }
 
     /// The volume budget closes: every full step's change of Σ a·h is its counted terms

@@ -156,7 +156,7 @@ impl Points {
 }
 
 /// Per-cell neighbour lists: the cell itself first, then its `k` nearest generators.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct NeighbourLists {
     stride: usize,
     idx: Vec<u32>,

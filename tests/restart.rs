@@ -1,0 +1,216 @@
+//! Reliability (issue 10): a restarted run reproduces the straight run bit for bit; SIGINT
+//! saves a checkpoint and the resumed run ends where the straight one does; the watchdog names
+//! the runaway cell and its force.
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use sphice::io::trajectories::Trajectories;
+use sphice::scenario;
+use sphice::simulation::checkpoint::Checkpoint;
+use sphice::simulation::{RunFrom, RunOptions, run_to_dir, run_to_dir_with};
+
+fn dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("sphice-restart-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+/// Every value of every cell at every time of `b` is the same f64 in `a`.
+fn assert_same_records(a: &Trajectories, b: &Trajectories) -> usize {
+    let ka: HashMap<u64, usize> = a.ids.iter().enumerate().map(|(r, &id)| (id, r)).collect();
+    let mut compared = 0;
+    for (kb, &t) in b.times_s.iter().enumerate() {
+        let k = a
+            .times_s
+            .iter()
+            .position(|&s| s == t)
+            .unwrap_or_else(|| panic!("time {t} s is not in the straight run"));
+        for (rb, id) in b.ids.iter().enumerate() {
+            let (ib, ia) = (b.at(rb, kb), a.at(ka[id], k));
+            for (name, va, vb) in [
+                ("x", &a.x, &b.x),
+                ("y", &a.y, &b.y),
+                ("u", &a.u, &b.u),
+                ("v", &a.v, &b.v),
+                ("h", &a.h, &b.h),
+                ("a", &a.a, &b.a),
+                ("area", &a.area, &b.area),
+            ] {
+                let (p, q) = (va[ia], vb[ib]);
+                assert!(
+                    p.to_bits() == q.to_bits() || (p.is_nan() && q.is_nan()),
+                    "cell {id} {name} at {t} s: straight {p:e}, restarted {q:e}"
+                );
+            }
+            compared += 1;
+        }
+    }
+    compared
+}
+
+fn json(path: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+/// 20 days straight (writing a checkpoint at day 10), then 10 days from that checkpoint: the
+/// same trajectories, bit for bit, and the same budget and counts. With the growth table and the
+/// conserving Voronoi reset, so growth, merging, creation and the area reset all take part.
+#[test]
+fn a_restart_reproduces_the_straight_run_bit_for_bit() {
+    let mut cfg = scenario::load(
+        "arctic-2024",
+        &[
+            "thermo.sources=\"growth-table\"".into(),
+            "cells.areas=\"voronoi-conserving\"".into(),
+        ],
+    )
+    .unwrap();
+    cfg.set_days(20.0).unwrap();
+    let (a, b) = (dir("straight"), dir("restarted"));
+    let opts = RunOptions {
+        checkpoint_every_s: Some(10.0 * 86_400.0),
+        ..Default::default()
+    };
+    run_to_dir_with(RunFrom::Start(cfg), &a, "test", &mut [], &opts).unwrap();
+    let ck_path = a.join(Checkpoint::file_name(10.0 * 86_400.0));
+    let ck = Checkpoint::read(&ck_path).unwrap();
+    assert_eq!(ck.t, 10.0 * 86_400.0);
+    run_to_dir_with(
+        RunFrom::Checkpoint(Box::new(ck)),
+        &b,
+        "test",
+        &mut [],
+        &RunOptions::default(),
+    )
+    .unwrap();
+    let (ta, tb) = (
+        Trajectories::read(&a.join("trajectories.nc")).unwrap(),
+        Trajectories::read(&b.join("trajectories.nc")).unwrap(),
+    );
+    assert_eq!(tb.times_s.len(), 21, "day 10 to day 20, half-daily");
+    let n = assert_same_records(&ta, &tb);
+    assert!(n > 21 * 600, "{n} records compared");
+    let (ja, jb) = (json(&a.join("run.json")), json(&b.join("run.json")));
+    for key in [
+        "substeps_accepted",
+        "substeps_rejected",
+        "rhs_evaluations",
+        "cells_end",
+        "merges",
+        "created",
+        "export",
+        "volume_budget",
+        "ice_volume_end_m3",
+        "cell_count",
+    ] {
+        assert_eq!(ja[key], jb[key], "run.json `{key}`");
+    }
+    assert_eq!(
+        std::fs::read_to_string(a.join("budget.csv")).unwrap(),
+        std::fs::read_to_string(b.join("budget.csv")).unwrap()
+    );
+    std::fs::remove_dir_all(&a).ok();
+    std::fs::remove_dir_all(&b).ok();
+}
+
+/// SIGINT to a running `sphice run`: it finishes the full step, writes a checkpoint and valid
+/// outputs, exits 130 naming the resume command; `sphice run --restart` then ends in the same
+/// final state as an uninterrupted run.
+#[test]
+fn sigint_saves_a_checkpoint_and_the_resumed_run_ends_in_the_same_state() {
+    let exe = env!("CARGO_BIN_EXE_sphice");
+    let (a, b) = (dir("sigint-straight"), dir("sigint"));
+    let args = |out: &Path| {
+        vec![
+            "run".to_string(),
+            "arctic-2024".into(),
+            "--days".into(),
+            "12".into(),
+            "--checkpoint-every".into(),
+            "1d".into(),
+            "--out".into(),
+            out.display().to_string(),
+        ]
+    };
+    let child = Command::new(exe)
+        .args(args(&b))
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // wait for the first daily checkpoint, then interrupt
+    let t0 = Instant::now();
+    while !b.join(Checkpoint::file_name(86_400.0)).exists() {
+        assert!(t0.elapsed() < Duration::from_secs(120), "no checkpoint");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let kill = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(kill.success());
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(130), "{err}");
+    assert!(err.contains("sphice run --restart"), "{err}");
+    let run = json(&b.join("run.json"));
+    assert_eq!(run["status"], "interrupted");
+    let day = run["model_days"].as_f64().unwrap();
+    assert!(day < 12.0, "stopped early: day {day}");
+    let ck = b.join(Checkpoint::file_name(day * 86_400.0));
+    assert!(ck.exists(), "{}", ck.display());
+    // the interrupted run's outputs are valid files
+    let partial = Trajectories::read(&b.join("trajectories.nc")).unwrap();
+    assert_eq!(*partial.times_s.last().unwrap(), day * 86_400.0);
+    let resumed = Command::new(exe)
+        .args(["run", "--restart", &ck.display().to_string()])
+        .output()
+        .unwrap();
+    assert!(
+        resumed.status.success(),
+        "{}",
+        String::from_utf8_lossy(&resumed.stderr)
+    );
+    assert_eq!(json(&b.join("run.json"))["status"], "complete");
+    let mut cfg = scenario::load("arctic-2024", &[]).unwrap();
+    cfg.set_days(12.0).unwrap();
+    run_to_dir(cfg, &a, "test", &mut []).unwrap();
+    let (ta, tb) = (
+        Trajectories::read(&a.join("trajectories.nc")).unwrap(),
+        Trajectories::read(&b.join("trajectories.nc")).unwrap(),
+    );
+    assert_eq!(*tb.times_s.last().unwrap(), 12.0 * 86_400.0);
+    assert!(assert_same_records(&ta, &tb) > 0);
+    std::fs::remove_dir_all(&a).ok();
+    std::fs::remove_dir_all(&b).ok();
+}
+
+/// A 400 m/s wind: within the first full step the free-drift patch passes 2 m/s. The run stops
+/// with a diagnostic that names the cell, its position and the air stress as the largest term,
+/// writes `crash-state.nc`, and leaves no `run.json`.
+#[test]
+fn the_watchdog_names_the_runaway_cell_and_its_force() {
+    let mut cfg = scenario::load("free-drift", &["wind.u_ms=400.0".into()]).unwrap();
+    cfg.set_days(2.0).unwrap();
+    let d = dir("watchdog");
+    std::fs::create_dir_all(&d).unwrap();
+    std::fs::write(d.join("run.json"), "{\"status\": \"complete\"}").unwrap();
+    let e = run_to_dir(cfg, &d, "test", &mut []).unwrap_err();
+    let msg = format!("{e:#}");
+    assert!(msg.contains("watchdog: speed"), "{msg}");
+    assert!(msg.contains("above watchdog.max_speed_ms = 2"), "{msg}");
+    assert!(msg.contains("cell ") && msg.contains("°N"), "{msg}");
+    assert!(msg.contains("largest term: air"), "{msg}");
+    assert!(msg.contains("crash-state.nc"), "{msg}");
+    assert!(
+        !d.join("run.json").exists(),
+        "a stale run.json must not survive"
+    );
+    let crash = Trajectories::read(&d.join("crash-state.nc")).unwrap();
+    assert_eq!(crash.times_s.len(), 1);
+    assert_eq!(crash.ids.len(), 900);
+    std::fs::remove_dir_all(&d).ok();
+}
