@@ -952,8 +952,12 @@ pub fn format_time(t: NaiveDateTime) -> String {
 impl Config {
     /// Read a TOML file, apply `--set key=value` overrides, deserialize, resolve and validate.
     pub fn load(path: &Path, overrides: &[String]) -> Result<Config> {
-        let text = std::fs::read_to_string(path)
-            .with_context(|| format!("cannot read config file {}", path.display()))?;
+        let text = crate::io::limits::read_text(
+            path,
+            crate::io::limits::MAX_CONFIG_BYTES,
+            "config file",
+            "MAX_CONFIG_BYTES",
+        )?;
         Self::from_toml_str(&text, overrides)
             .with_context(|| format!("in config file {}", path.display()))
     }
@@ -1386,8 +1390,8 @@ impl Config {
 
     /// Shorten (or lengthen) the run to `days` days from the start.
     pub fn set_days(&mut self, days: f64) -> Result<()> {
-        if !(days.is_finite() && days >= 0.0) {
-            bail!("--days must be a non-negative number, got {days}");
+        if !(days.is_finite() && (0.0..=1e6).contains(&days)) {
+            bail!("--days must be a number from 0 to 1e6, got {days}");
         }
         let end = self.start() + chrono::Duration::milliseconds((days * DAY_S * 1000.0) as i64);
         self.time.end = format_time(end);

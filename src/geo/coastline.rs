@@ -139,6 +139,12 @@ impl Coastline {
         if !path.exists() {
             bail!("coastline shapefile {} does not exist", path.display());
         }
+        crate::io::limits::check_size(
+            path,
+            crate::io::limits::MAX_SHAPEFILE_BYTES,
+            "coastline shapefile",
+            "MAX_SHAPEFILE_BYTES",
+        )?;
         let shapes = shapefile::read_shapes(path)
             .with_context(|| format!("cannot read coastline shapefile {}", path.display()))?;
         let mut rings: Vec<Vec<[f64; 2]>> = vec![];

@@ -27,8 +27,8 @@ pub fn load_coastline(spec: &str) -> Result<Coastline> {
     if spec.ends_with(".shp") {
         return Coastline::from_shapefile(path);
     }
-    let text = std::fs::read_to_string(path)
-        .with_context(|| format!("config key `domain.coastline`: cannot read {spec}"))?;
+    let text = crate::io::limits::read_text_input(path, "coastline GeoJSON")
+        .context("config key `domain.coastline`")?;
     Coastline::from_geojson(&text, spec)
 }
 

@@ -438,9 +438,7 @@ fn number(tok: &str) -> std::result::Result<Option<f64>, ()> {
 /// Reads and validates one raw IABP buoy file (see the module docs). The flags are left
 /// `false`; see [`set_flags`].
 pub fn read_buoy_file(path: &Path) -> Result<BuoyTrack> {
-    let bytes = fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
-    let text = String::from_utf8(bytes)
-        .map_err(|e| anyhow!("{}: not UTF-8 text ({e})", path.display()))?;
+    let text = crate::io::limits::read_text_input(path, "IABP buoy file")?;
     parse_buoy_text(&text, path)
 }
 
@@ -943,8 +941,7 @@ pub fn load_records(inputs: &[PathBuf]) -> Result<Vec<BuoyRecord>> {
 /// Reads a prepared CSV written by [`write_prepared`]; errors name the file, the line and the
 /// column.
 pub fn read_prepared(path: &Path) -> Result<Vec<BuoyRecord>> {
-    let text =
-        fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let text = crate::io::limits::read_text_input(path, "prepared buoy file")?;
     parse_prepared(&text, &path.display().to_string())
 }
 

@@ -169,6 +169,12 @@ fn units_of(v: &NcVariable) -> Option<String> {
 impl LatLonFile {
     /// Open `path` and find the coordinates of the data variable `var`.
     pub fn open(path: &Path, var: &str, names: &CoordNames) -> Result<LatLonFile> {
+        crate::io::limits::check_size(
+            path,
+            crate::io::limits::MAX_NETCDF_BYTES,
+            "NetCDF file",
+            "MAX_NETCDF_BYTES",
+        )?;
         let file = NcFile::open(path)
             .map_err(|e| anyhow!("{}: cannot open as NetCDF: {e}", path.display()))?;
         let here = || path.display().to_string();
@@ -236,6 +242,13 @@ impl LatLonFile {
             );
         };
         let coord = |name: &str| -> Result<Vec<f64>> {
+            if let Ok(cv) = file.variable(name) {
+                let shape: Vec<u64> = cv.dimensions().iter().map(|d| d.size).collect();
+                crate::io::limits::check_values(
+                    &shape,
+                    &format!("{}: coordinate `{name}`", here()),
+                )?;
+            }
             let c = file.read_variable_as_f64(name).map_err(|e| {
                 anyhow!(
                     "{}: coordinate variable `{name}` cannot be read: {e}",
@@ -297,10 +310,21 @@ impl LatLonFile {
                 let vals = coord(tv)?;
                 let times: Vec<NaiveDateTime> = vals
                     .iter()
-                    .map(|v| {
-                        epoch + chrono::Duration::milliseconds((v * scale * 1000.0).round() as i64)
+                    .enumerate()
+                    .map(|(k, v)| {
+                        let ms = (v * scale * 1000.0).round();
+                        (ms.abs() < 1e17)
+                            .then(|| chrono::Duration::try_milliseconds(ms as i64))
+                            .flatten()
+                            .and_then(|d| epoch.checked_add_signed(d))
+                            .with_context(|| {
+                                format!(
+                                    "{}: time `{tv}` value {v} at record {k} is not a representable date",
+                                    here()
+                                )
+                            })
                     })
-                    .collect();
+                    .collect::<Result<_>>()?;
                 if let Some(k) = (1..times.len()).find(|&k| times[k] <= times[k - 1]) {
                     bail!(
                         "{}: time `{tv}` is not strictly increasing at record {k} ({} after {})",
@@ -410,6 +434,13 @@ impl LatLonFile {
                 self.lon_dim
             );
         }
+        let shape: Vec<u64> = v
+            .dimensions()
+            .iter()
+            .filter(|d| Some(&d.name) != self.time_dim.as_ref())
+            .map(|d| d.size)
+            .collect();
+        crate::io::limits::check_values(&shape, &format!("{here}: record {k} of `{var}`"))?;
         let data = self
             .file
             .read_variable_slice_unpacked_masked(var, &NcSliceInfo { selections: sel })

@@ -205,8 +205,7 @@ impl PlaneGrid {
 
     /// Read a CSV file.
     pub fn read(path: &Path) -> Result<PlaneGrid> {
-        let text = std::fs::read_to_string(path)
-            .with_context(|| format!("cannot read {}", path.display()))?;
+        let text = crate::io::limits::read_text_input(path, "plane-grid CSV")?;
         Self::parse(&text, &path.display().to_string())
     }
 }

@@ -607,6 +607,12 @@ impl Trajectories {
     /// Read `trajectories.nc` as written by [`TrajectoryWriter`].
     pub fn read(path: &Path) -> Result<Trajectories> {
         let here = path.display();
+        crate::io::limits::check_size(
+            path,
+            crate::io::limits::MAX_NETCDF_BYTES,
+            "trajectory file",
+            "MAX_NETCDF_BYTES",
+        )?;
         let f = netcdf_reader::NcFile::open(path)
             .map_err(|e| anyhow!("{here}: cannot open as NetCDF: {e}"))?;
         let var = |name: &str| -> Result<Vec<f64>> {
@@ -624,6 +630,9 @@ impl Trajectories {
         let (scale, start) = super::netcdf::parse_cf_time_units(&units)
             .with_context(|| format!("{here}: `time`"))?;
         let times_s: Vec<f64> = var("time")?.iter().map(|t| t * scale).collect();
+        if let Some(bad) = times_s.iter().find(|t| !(t.is_finite() && t.abs() < 3e11)) {
+            bail!("{here}: `time` holds {bad} s, not a time within 10 000 years of the start");
+        }
         let ids: Vec<u64> = var("trajectory")?.iter().map(|&i| i as u64).collect();
         let t = Trajectories {
             start,

@@ -2,7 +2,6 @@
 //!
 //! Every error names the file and what was expected in it.
 
-use std::fs;
 use std::path::Path;
 
 use anyhow::{Context, Result, anyhow, bail, ensure};
@@ -48,8 +47,7 @@ pub fn extent(points: impl IntoIterator<Item = Xy>) -> (f64, f64, f64, f64) {
 /// Reads `coast.csv` (header `x,y,lat,lon`): the plane positions of the
 /// coastal points, m.
 pub fn read_coast_csv(path: &Path) -> Result<Vec<Xy>> {
-    let text = fs::read_to_string(path)
-        .with_context(|| format!("cannot read coastal points file {}", path.display()))?;
+    let text = crate::io::limits::read_text_input(path, "coastal points file")?;
     parse_coast_csv(&text)
         .with_context(|| format!("invalid coastal points file {}", path.display()))
 }
@@ -93,8 +91,7 @@ fn parse_coast_csv(text: &str) -> Result<Vec<Xy>> {
 
 /// Reads `domain.geojson` (lon/lat, degrees) and projects it to the plane.
 pub fn read_domain_geojson(path: &Path) -> Result<Geography> {
-    let text = fs::read_to_string(path)
-        .with_context(|| format!("cannot read domain file {}", path.display()))?;
+    let text = crate::io::limits::read_text_input(path, "domain file")?;
     parse_domain_geojson(&text).with_context(|| format!("invalid domain file {}", path.display()))
 }
 
@@ -319,8 +316,12 @@ pub struct SphSettings {
 
 /// Reads `sph.length_scale_m` and `sph.neighbours` from a resolved config.
 pub fn read_sph_settings(path: &Path) -> Result<SphSettings> {
-    let text = fs::read_to_string(path)
-        .with_context(|| format!("cannot read config file {}", path.display()))?;
+    let text = crate::io::limits::read_text(
+        path,
+        crate::io::limits::MAX_CONFIG_BYTES,
+        "config file",
+        "MAX_CONFIG_BYTES",
+    )?;
     parse_sph_settings(&text).with_context(|| format!("invalid config file {}", path.display()))
 }
 

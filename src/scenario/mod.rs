@@ -51,8 +51,12 @@ const MAX_BASE_DEPTH: usize = 8;
 fn load_table(spec: &str, dir: &Path, depth: usize) -> Result<(toml::Table, String)> {
     let candidate = dir.join(spec);
     let (text, origin, here) = if candidate.exists() {
-        let text = std::fs::read_to_string(&candidate)
-            .with_context(|| format!("cannot read config file {}", candidate.display()))?;
+        let text = crate::io::limits::read_text(
+            &candidate,
+            crate::io::limits::MAX_CONFIG_BYTES,
+            "config file",
+            "MAX_CONFIG_BYTES",
+        )?;
         let parent = candidate.parent().unwrap_or(Path::new(".")).to_path_buf();
         (text, format!("config file {}", candidate.display()), parent)
     } else if let Some(text) = builtin(spec) {

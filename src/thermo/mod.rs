@@ -86,8 +86,7 @@ impl GrowthTable {
         if spec == "builtin:placeholder" {
             return Self::parse(BUILTIN_GROWTH_TABLE, spec);
         }
-        let text = std::fs::read_to_string(spec)
-            .with_context(|| format!("cannot read the growth table {spec}"))?;
+        let text = crate::io::limits::read_text_input(std::path::Path::new(spec), "growth table")?;
         Self::parse(&text, spec)
     }
 
