@@ -147,8 +147,9 @@ fn sigint_saves_a_checkpoint_and_the_resumed_run_ends_in_the_same_state() {
         assert!(t0.elapsed() < Duration::from_secs(120), "no checkpoint");
         std::thread::sleep(Duration::from_millis(20));
     }
-    let kill = Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
+    // the shell's built-in kill: no procps needed
+    let kill = Command::new("sh")
+        .args(["-c", &format!("kill -INT {}", child.id())])
         .status()
         .unwrap();
     assert!(kill.success());
