@@ -25,6 +25,7 @@ pub mod rheology;
 pub mod scenario;
 pub mod simulation;
 pub mod sph;
+pub mod sweep;
 pub mod thermo;
 pub mod validate;
 

@@ -51,6 +51,16 @@ enum Command {
         #[arg(long, value_name = "FILE", conflicts_with_all = ["scenario", "set", "days"])]
         restart: Option<PathBuf>,
     },
+    /// Run a parameter sweep (e.g. sweeps/paper-tables.toml): every variant in parallel,
+    /// validated against the buoys; writes DIR/sweep.csv and DIR/sweep.md. Resumes: variants
+    /// already done (same configuration) are not run again.
+    Sweep {
+        /// The sweep file.
+        file: PathBuf,
+        /// Output directory (default: out/sweep-NAME).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
     /// Time the fixed performance case: 30 days of arctic-2024 (sub-steps, rhs evaluations, ns
     /// per cell per rhs evaluation, wall seconds per model-year), and the rhs cost per cell on
     /// box lattices of 676 to 40 000 cells. Prints a table and writes bench.json.
@@ -368,6 +378,30 @@ impl Callback for Progress {
         }
         Ok(())
     }
+}
+
+fn sweep(file: &Path, out: Option<PathBuf>) -> Result<()> {
+    let f = sphice::sweep::SweepFile::load(file)?;
+    let out = out.unwrap_or_else(|| PathBuf::from("out").join(format!("sweep-{}", f.sweep.name)));
+    let n = f.variants()?.len();
+    eprintln!(
+        "[sphice] sweep `{}`: {n} variants on {} threads, output in {}",
+        f.sweep.name,
+        rayon::current_num_threads(),
+        out.display()
+    );
+    let dir = file.parent().unwrap_or(Path::new("."));
+    let s = sphice::sweep::run(&f, dir, &out, &|m| eprintln!("[sphice] {m}"))?;
+    let failed = s.results.iter().filter(|r| r.status != "ok").count();
+    eprintln!(
+        "[sphice] sweep done: {} variants ({} run now, {failed} failed), {:.0} s; {} and {}",
+        s.results.len(),
+        s.ran,
+        s.wall_s,
+        out.join("sweep.csv").display(),
+        out.join("sweep.md").display()
+    );
+    Ok(())
 }
 
 fn bench(days: f64, lattices: bool, out: &Path) -> Result<()> {
@@ -696,6 +730,7 @@ fn main() {
             no_lattices,
             out,
         }) => bench(days, !no_lattices, &out),
+        Some(Command::Sweep { file, out }) => sweep(&file, out),
         Some(Command::Config { scenario, set }) => scenario::load(&scenario, &set)
             .and_then(|c| c.to_toml())
             .map(|t| print!("{t}")),
