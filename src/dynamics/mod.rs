@@ -408,6 +408,16 @@ impl Dynamics {
     }
 
     /// Coastal repulsive force F (L_coast/R)² n̂ at (x, y), N/m² (SPEC §5).
+    ///
+    /// With `coast_distance = "polyline"` the force is continuous across the coast: R and n̂
+    /// come from the nearest point q of the two segments at the nearest coastal point, and on
+    /// the land side of the coast there (behind the segment's outward normal n, or the point's
+    /// own normal at a vertex or an open end) the force turns smoothly toward n and grows to
+    /// full strength F (L_coast/R_min)²: with the depth behind d = −(r − q)·n and
+    /// r = |r − q|, R_eff = r − d and n̂ = ((r − q)(1 − d/r)/r + n d/r), normalised. At d = 0
+    /// this is the ordinary force; directly behind q it is full strength along n. (The earlier
+    /// rule switched to full strength where the 1:110m land mask began: a jump that pinned a cell
+    /// near the end of a clipped coastline at 79°N 105°W to 5-s sub-steps; issue 5.)
     pub fn coast_force(&self, x: f64, y: f64) -> [f64; 2] {
         let p = &self.params;
         let Some((k, r2)) = self.coast_index.nearest(x, y) else {
@@ -415,6 +425,7 @@ impl Dynamics {
         };
         let (cx, cy) = (self.basin.coast_x[k], self.basin.coast_y[k]);
         let (mut nx, mut ny, mut r) = (x - cx, y - cy, r2.sqrt());
+        let mut normal = self.basin.coast_normal[k];
         if p.coast_distance == CoastDistanceKind::Polyline {
             for (a, b) in [
                 (self.coast_prev[k], k as u32),
@@ -423,14 +434,9 @@ impl Dynamics {
                 if a == u32::MAX || b == u32::MAX {
                     continue;
                 }
-                let (ax, ay) = (
-                    self.basin.coast_x[a as usize],
-                    self.basin.coast_y[a as usize],
-                );
-                let (bx, by) = (
-                    self.basin.coast_x[b as usize],
-                    self.basin.coast_y[b as usize],
-                );
+                let (a, b) = (a as usize, b as usize);
+                let (ax, ay) = (self.basin.coast_x[a], self.basin.coast_y[a]);
+                let (bx, by) = (self.basin.coast_x[b], self.basin.coast_y[b]);
                 let (ex, ey) = (bx - ax, by - ay);
                 let l2 = ex * ex + ey * ey;
                 if l2 == 0.0 {
@@ -441,8 +447,41 @@ impl Dynamics {
                 let d = qx.hypot(qy);
                 if d < r {
                     (nx, ny, r) = (qx, qy, d);
+                    if s > 0.0 && s < 1.0 {
+                        // the segment's normal, on the side its end points call ocean
+                        let (na, nb) = (self.basin.coast_normal[a], self.basin.coast_normal[b]);
+                        let l = l2.sqrt();
+                        let (px, py) = (-ey / l, ex / l);
+                        let sign = if px * (na[0] + nb[0]) + py * (na[1] + nb[1]) < 0.0 {
+                            -1.0
+                        } else {
+                            1.0
+                        };
+                        normal = [sign * px, sign * py];
+                    }
                 }
             }
+            if r > p.coast_rcut {
+                return [0.0, 0.0];
+            }
+            let full = p.coast_force * (p.coast_length / p.coast_rmin).powi(2);
+            if r < 1e-9 {
+                return [full * normal[0], full * normal[1]];
+            }
+            let depth = -(nx * normal[0] + ny * normal[1]);
+            if depth > 0.0 {
+                let w = depth / r; // 0 on the coast's tangent, 1 directly behind q
+                let (dx, dy) = (
+                    nx / r * (1.0 - w) + normal[0] * w,
+                    ny / r * (1.0 - w) + normal[1] * w,
+                );
+                let dl = dx.hypot(dy).max(1e-12);
+                let r_eff = (r - depth).max(p.coast_rmin);
+                let mag = p.coast_force * (p.coast_length / r_eff).powi(2);
+                return [mag * dx / dl, mag * dy / dl];
+            }
+            let mag = p.coast_force * (p.coast_length / r.max(p.coast_rmin)).powi(2);
+            return [mag * nx / r, mag * ny / r];
         }
         if r > p.coast_rcut || r == 0.0 {
             return [0.0, 0.0];
@@ -451,13 +490,12 @@ impl Dynamics {
         // pushed back along the ocean-pointing normal at full strength: the direction away
         // from the point would push it further inland. The cheap side test only pre-filters;
         // the land mask decides (a cell far out at sea can sit "behind" a point's normal).
-        let nrm = self.basin.coast_normal[k];
-        if nx * nrm[0] + ny * nrm[1] < 0.0
+        if nx * normal[0] + ny * normal[1] < 0.0
             && r < 2.0 * p.coast_spacing
             && self.basin.is_behind_wall(x, y)
         {
             let mag = p.coast_force * (p.coast_length / p.coast_rmin).powi(2);
-            return [mag * nrm[0], mag * nrm[1]];
+            return [mag * normal[0], mag * normal[1]];
         }
         let mag = p.coast_force * (p.coast_length / r.max(p.coast_rmin)).powi(2);
         [mag * nx / r, mag * ny / r]
@@ -751,6 +789,38 @@ mod tests {
         assert_eq!(d.coast_force(1000e3, 1000e3), [0.0, 0.0]);
         let f = d.coast_force(1000e3, 1e3);
         assert!((f[1] - 0.1 * 100.0).abs() < 1e-9, "R_min clamp: {f:?}");
+    }
+
+    /// The regression of the FNOC run's 5-s sub-steps (issue 5): beside the clipped end of the
+    /// Ringnes Islands coastline (79.08°N 105.45°W) the polyline force jumped from about 1 to
+    /// 10 N/m² where the 1:110m land mask began, and pinned a cell there. Now the force is
+    /// continuous: along lines through that spot in x and y, 20-m steps change it by less than
+    /// 1 N/m² (full strength is 10 N/m²), and directly behind the coast it is full strength.
+    #[test]
+    fn coastal_force_is_continuous_at_the_end_of_a_clipped_coastline() {
+        let cfg = crate::scenario::load("arctic-2024", &[]).unwrap();
+        let d = dynamics(&cfg);
+        let (x0, y0) = (-1_032_506.0, -585_384.0);
+        let mut worst: f64 = 0.0;
+        for dir in [[1.0, 0.0], [0.0, 1.0], [0.7071, 0.7071]] {
+            let mut prev: Option<[f64; 2]> = None;
+            for k in 0..=500 {
+                let s = -5000.0 + 20.0 * k as f64;
+                let f = d.coast_force(x0 + s * dir[0], y0 + s * dir[1]);
+                if let Some(p) = prev {
+                    worst = worst.max((f[0] - p[0]).hypot(f[1] - p[1]));
+                }
+                prev = Some(f);
+            }
+        }
+        assert!(worst < 1.0, "largest change over 20 m: {worst} N/m²");
+        // on the coast's polyline the force is full strength along its normal
+        let p = &d.params;
+        let full = p.coast_force * (p.coast_length / p.coast_rmin).powi(2);
+        let (k, _) = d.coast_index.nearest(x0, y0).unwrap();
+        let (cx, cy) = (d.basin.coast_x[k], d.basin.coast_y[k]);
+        let f = d.coast_force(cx, cy);
+        assert!((f[0].hypot(f[1]) - full).abs() < 1e-9 * full, "{f:?}");
     }
 
     /// A uniform field in uniform translation has zero strain rate and a uniform pressure, so
