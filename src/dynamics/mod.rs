@@ -802,7 +802,14 @@ mod tests {
         let d = dynamics(&cfg);
         let (x0, y0) = (-1_032_506.0, -585_384.0);
         let mut worst: f64 = 0.0;
-        for dir in [[1.0, 0.0], [0.0, 1.0], [0.7071, 0.7071]] {
+        for dir in [
+            [1.0, 0.0],
+            [0.0, 1.0],
+            [
+                std::f64::consts::FRAC_1_SQRT_2,
+                std::f64::consts::FRAC_1_SQRT_2,
+            ],
+        ] {
             let mut prev: Option<[f64; 2]> = None;
             for k in 0..=500 {
                 let s = -5000.0 + 20.0 * k as f64;
