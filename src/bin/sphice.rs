@@ -61,6 +61,16 @@ enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
     },
+    /// The budget of a run so far, from one of its checkpoints: writes budget.csv (default:
+    /// beside the checkpoint, budget-dDDDD.D.csv) and prints the year-by-year table (cells,
+    /// winter maximum and summer minimum ice area, mean thickness, export).
+    Budget {
+        /// A checkpoint file (checkpoint-d*.bin).
+        checkpoint: PathBuf,
+        /// Where to write the CSV.
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
     /// Time the fixed performance case: 30 days of arctic-2024 (sub-steps, rhs evaluations, ns
     /// per cell per rhs evaluation, wall seconds per model-year), and the rhs cost per cell on
     /// box lattices of 676 to 40 000 cells. Prints a table and writes bench.json.
@@ -378,6 +388,55 @@ impl Callback for Progress {
         }
         Ok(())
     }
+}
+
+fn budget(file: &Path, out: Option<PathBuf>) -> Result<()> {
+    let ck = Checkpoint::read(file)?;
+    let sim = Simulation::from_checkpoint(&ck)?;
+    let out =
+        out.unwrap_or_else(|| file.with_file_name(format!("budget-d{:06.1}.csv", ck.t / DAY_S)));
+    write_atomic(
+        &out,
+        sphice::simulation::budget_csv(&sim, ck.volume_start).as_bytes(),
+    )?;
+    let years = sphice::simulation::yearly(&sim);
+    println!(
+        "{} at model day {:.1}: {} cells; {}",
+        sim.cfg.scenario.name,
+        ck.t / DAY_S,
+        sim.cells.len(),
+        out.display()
+    );
+    println!(
+        "year | to day | cells min-max | ice area max / min (10^6 km²) | mean h min-max (m) | export (10^3 km²)"
+    );
+    for y in years.as_array().into_iter().flatten() {
+        let r = |k: &str, m: &str| y[k][m].as_f64().unwrap_or(f64::NAN);
+        let export: Vec<String> = y["export"]
+            .as_object()
+            .into_iter()
+            .flatten()
+            .map(|(name, e)| {
+                format!(
+                    "{name} {:.0}",
+                    e["ice_area_km2"].as_f64().unwrap_or(0.0) / 1e3
+                )
+            })
+            .collect();
+        println!(
+            "{:>4} | {:>6.1} | {:.0}-{:.0} | {:.2} / {:.2} | {:.2}-{:.2} | {}",
+            y["year"],
+            y["to_day"].as_f64().unwrap_or(f64::NAN),
+            r("cells", "min"),
+            r("cells", "max"),
+            r("ice_area_km2", "max") / 1e6,
+            r("ice_area_km2", "min") / 1e6,
+            r("mean_thickness_m", "min"),
+            r("mean_thickness_m", "max"),
+            export.join(", ")
+        );
+    }
+    Ok(())
 }
 
 fn sweep(file: &Path, out: Option<PathBuf>) -> Result<()> {
@@ -731,6 +790,7 @@ fn main() {
             out,
         }) => bench(days, !no_lattices, &out),
         Some(Command::Sweep { file, out }) => sweep(&file, out),
+        Some(Command::Budget { checkpoint, out }) => budget(&checkpoint, out),
         Some(Command::Config { scenario, set }) => scenario::load(&scenario, &set)
             .and_then(|c| c.to_toml())
             .map(|t| print!("{t}")),

@@ -949,6 +949,63 @@ pub fn budget_csv(sim: &Simulation, volume_start: f64) -> String {
     s
 }
 
+/// Model year by model year (365.25-day spans from the start; the last may be partial): the
+/// range of the cell count, the ice area (winter maximum, summer minimum), the mean thickness
+/// (volume / cell area), and the ice area and volume exported through each open boundary.
+pub fn yearly(sim: &Simulation) -> serde_json::Value {
+    let year_s = 365.25 * crate::config::DAY_S;
+    let mut out = vec![];
+    let mut k0 = 0;
+    let mut prev_export = vec![(0.0, 0.0); sim.export.len()];
+    while k0 < sim.steps.len() {
+        let y = (sim.steps[k0].t_end / year_s - 1e-9).floor();
+        let k1 = sim.steps[k0..]
+            .iter()
+            .position(|s| (s.t_end / year_s - 1e-9).floor() > y)
+            .map_or(sim.steps.len(), |p| k0 + p);
+        let span = &sim.steps[k0..k1];
+        let range = |f: &dyn Fn(&FullStepInfo) -> f64| {
+            let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+            let (mut tlo, mut thi) = (0.0, 0.0);
+            for s in span {
+                let v = f(s);
+                if v < lo {
+                    (lo, tlo) = (v, s.t_end);
+                }
+                if v > hi {
+                    (hi, thi) = (v, s.t_end);
+                }
+            }
+            let day = |t: f64| t / crate::config::DAY_S;
+            json!({"min": lo, "min_day": day(tlo), "max": hi, "max_day": day(thi)})
+        };
+        let last = &span[span.len() - 1];
+        let mut export = serde_json::Map::new();
+        for (b, e) in sim.export.iter().enumerate() {
+            let now = last.export.get(b).copied().unwrap_or((0.0, 0.0));
+            export.insert(
+                e.name.clone(),
+                json!({
+                    "ice_area_km2": (now.0 - prev_export[b].0) / 1e6,
+                    "volume_km3": (now.1 - prev_export[b].1) / 1e9,
+                }),
+            );
+            prev_export[b] = now;
+        }
+        out.push(json!({
+            "year": y as i64 + 1,
+            "to_day": last.t_end / crate::config::DAY_S,
+            "cells": range(&|s| s.cells as f64),
+            "ice_area_km2": range(&|s| s.ice_area_m2 / 1e6),
+            "volume_km3": range(&|s| s.volume_m3 / 1e9),
+            "mean_thickness_m": range(&|s| s.volume_m3 / s.cell_area_m2.max(1.0)),
+            "export": export,
+        }));
+        k0 = k1;
+    }
+    serde_json::Value::Array(out)
+}
+
 /// Summary of a finished run (the content of `run.json`).
 pub fn summary(
     sim: &Simulation,
@@ -976,6 +1033,7 @@ pub fn summary(
         "cells_start": cells_start,
         "cells_end": sim.cells.len(),
         "export_series": export_series(sim),
+        "years": yearly(sim),
         "cell_count": {
             "day": sim.steps.iter().map(|s| s.t_end / crate::config::DAY_S).collect::<Vec<_>>(),
             "cells": sim.steps.iter().map(|s| s.cells).collect::<Vec<_>>(),
@@ -1419,6 +1477,51 @@ mod tests {
         };
         assert_eq!(gap(0.9), 0);
         assert_eq!(gap(1.1), 1);
+    }
+
+    /// `yearly`: two model years of made-up steps give each year's ranges (with the days they
+    /// fall on) and the year's own export, not the running total.
+    #[test]
+    fn yearly_ranges_and_export_per_year() {
+        let (mut sim, _) = cleared_free_drift("01");
+        sim.export = vec![Export {
+            name: "Fram Strait".into(),
+            cells: 0,
+            ice_area_m2: 0.0,
+            volume_m3: 0.0,
+        }];
+        let year = 365.25 * crate::config::DAY_S;
+        sim.steps = (1..=4)
+            .map(|k| {
+                let t_end = k as f64 * 0.5 * year;
+                FullStepInfo {
+                    t_end,
+                    accepted: 1,
+                    rejected: 0,
+                    cells: 100 + k,
+                    export: vec![(k as f64 * 1e9, k as f64 * 2e9)],
+                    budget: VolumeBudget::default(),
+                    // winter maximum in the first half of each year
+                    ice_area_m2: if k % 2 == 1 { 7e12 } else { 5e12 },
+                    volume_m3: 1e13,
+                    cell_area_m2: 5e12,
+                    created: 0,
+                    merged: 0,
+                    melted: 0,
+                }
+            })
+            .collect();
+        let y = yearly(&sim);
+        let y = y.as_array().unwrap();
+        assert_eq!(y.len(), 2);
+        assert_eq!(y[1]["year"], 2);
+        assert_eq!(y[1]["cells"]["min"], 103.0);
+        assert_eq!(y[1]["ice_area_km2"]["max"], 7e6);
+        assert_eq!(y[1]["ice_area_km2"]["min"], 5e6);
+        assert_eq!(y[1]["mean_thickness_m"]["max"], 2.0);
+        // the cumulative export went 2e9 → 4e9 m² in year 2: 2000 km² that year
+        assert_eq!(y[1]["export"]["Fram Strait"]["ice_area_km2"], 2000.0);
+        assert_eq!(y[0]["export"]["Fram Strait"]["volume_km3"], 4.0);
     }
 
     /// The volume budget closes: every full step's change of Σ a·h is its counted terms
