@@ -952,12 +952,7 @@ pub fn format_time(t: NaiveDateTime) -> String {
 impl Config {
     /// Read a TOML file, apply `--set key=value` overrides, deserialize, resolve and validate.
     pub fn load(path: &Path, overrides: &[String]) -> Result<Config> {
-        let text = crate::io::limits::read_text(
-            path,
-            crate::io::limits::MAX_CONFIG_BYTES,
-            "config file",
-            "MAX_CONFIG_BYTES",
-        )?;
+        let text = crate::io::limits::read_config_text(path, "config file")?;
         Self::from_toml_str(&text, overrides)
             .with_context(|| format!("in config file {}", path.display()))
     }

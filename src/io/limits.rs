@@ -46,6 +46,12 @@ pub fn read_text(path: &Path, limit: u64, what: &str, key: &str) -> Result<Strin
     })
 }
 
+/// Read a configuration-sized text file (scenario, sweep, resolved config) under
+/// [`MAX_CONFIG_BYTES`]; `what` names it in errors.
+pub fn read_config_text(path: &Path, what: &str) -> Result<String> {
+    read_text(path, MAX_CONFIG_BYTES, what, "MAX_CONFIG_BYTES")
+}
+
 /// Read a text input (CSV, GeoJSON) under [`MAX_TEXT_BYTES`].
 pub fn read_text_input(path: &Path, what: &str) -> Result<String> {
     read_text(path, MAX_TEXT_BYTES, what, "MAX_TEXT_BYTES")

@@ -316,12 +316,7 @@ pub struct SphSettings {
 
 /// Reads `sph.length_scale_m` and `sph.neighbours` from a resolved config.
 pub fn read_sph_settings(path: &Path) -> Result<SphSettings> {
-    let text = crate::io::limits::read_text(
-        path,
-        crate::io::limits::MAX_CONFIG_BYTES,
-        "config file",
-        "MAX_CONFIG_BYTES",
-    )?;
+    let text = crate::io::limits::read_config_text(path, "config file")?;
     parse_sph_settings(&text).with_context(|| format!("invalid config file {}", path.display()))
 }
 

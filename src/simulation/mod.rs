@@ -1238,20 +1238,26 @@ pub fn run_to_dir_with(
     if write_traj {
         traj.writer.write(&out.join("trajectories.nc"))?;
     }
-    if let Some(checkpoint) = interrupted {
-        let mut s = summary(
-            &sim,
-            wall.elapsed().as_secs_f64(),
-            cells_start,
-            volume_start,
-        );
-        s["status"] = json!("interrupted");
-        s["resume"] = json!(format!("sphice run --restart {}", checkpoint.display()));
+    // budget.csv and run.json, with the run's status
+    let write_summary = |sim: &Simulation, status: &str, resume: Option<String>| {
+        let mut s = summary(sim, wall.elapsed().as_secs_f64(), cells_start, volume_start);
+        s["status"] = json!(status);
+        if let Some(r) = resume {
+            s["resume"] = json!(r);
+        }
         write_atomic(
             &out.join("budget.csv"),
-            budget_csv(&sim, volume_start).as_bytes(),
+            budget_csv(sim, volume_start).as_bytes(),
         )?;
         write_json(&out.join("run.json"), &s)?;
+        anyhow::Ok(s)
+    };
+    if let Some(checkpoint) = interrupted {
+        write_summary(
+            &sim,
+            "interrupted",
+            Some(format!("sphice run --restart {}", checkpoint.display())),
+        )?;
         return Err(Interrupted {
             day: sim.t / crate::config::DAY_S,
             checkpoint,
@@ -1275,18 +1281,7 @@ pub fn run_to_dir_with(
             ),
         )?;
     }
-    let mut s = summary(
-        &sim,
-        wall.elapsed().as_secs_f64(),
-        cells_start,
-        volume_start,
-    );
-    s["status"] = json!("complete");
-    write_atomic(
-        &out.join("budget.csv"),
-        budget_csv(&sim, volume_start).as_bytes(),
-    )?;
-    write_json(&out.join("run.json"), &s)?;
+    let s = write_summary(&sim, "complete", None)?;
     if sim.dynamics.basin.n_coast() > 0 && write_traj {
         crate::plot::plot_domain(
             out,
