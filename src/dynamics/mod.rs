@@ -666,7 +666,26 @@ pub struct CellSystem<'a> {
     pub coast_clear: Vec<[f64; 3]>,
 }
 
-impl CellSystem<'_> {
+impl<'a> CellSystem<'a> {
+    /// The system over a full step from the cells' present state, with their coastal
+    /// clearances.
+    pub fn new(
+        dynamics: &'a Dynamics,
+        cells: &'a mut Cells,
+        neighbours: &'a NeighbourLists,
+        volume_sources: &'a mut [f64; 2],
+    ) -> Self {
+        let coast_clear = Self::coast_clearances(dynamics, cells);
+        CellSystem {
+            dynamics,
+            cells,
+            neighbours,
+            scratch: Points::default(),
+            volume_sources,
+            coast_clear,
+        }
+    }
+
     /// [`CellSystem::coast_clear`] for the cells' current positions.
     pub fn coast_clearances(dynamics: &Dynamics, cells: &Cells) -> Vec<[f64; 3]> {
         (0..cells.len())

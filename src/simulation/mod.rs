@@ -261,16 +261,13 @@ impl Simulation {
     pub fn evaluate_rhs(&mut self, dydt: &mut Vec<f64>) {
         self.cells.pack(&mut self.y);
         dydt.resize(self.y.len(), 0.0);
-        let coast_clear = CellSystem::coast_clearances(&self.dynamics, &self.cells);
         let mut sources = [0.0; 2];
-        let sys = CellSystem {
-            dynamics: &self.dynamics,
-            cells: &mut self.cells,
-            neighbours: &self.neighbours,
-            scratch: Points::default(),
-            volume_sources: &mut sources,
-            coast_clear,
-        };
+        let sys = CellSystem::new(
+            &self.dynamics,
+            &mut self.cells,
+            &self.neighbours,
+            &mut sources,
+        );
         sys.rhs(self.t, &self.y, dydt);
     }
 
@@ -314,15 +311,12 @@ impl Simulation {
         let v0 = self.cells.volume();
         let mut sources = [0.0; 2];
         {
-            let coast_clear = CellSystem::coast_clearances(&self.dynamics, &self.cells);
-            let mut sys = CellSystem {
-                dynamics: &self.dynamics,
-                cells: &mut self.cells,
-                neighbours: &self.neighbours,
-                scratch: Points::default(),
-                volume_sources: &mut sources,
-                coast_clear,
-            };
+            let mut sys = CellSystem::new(
+                &self.dynamics,
+                &mut self.cells,
+                &self.neighbours,
+                &mut sources,
+            );
             self.rk
                 .integrate(
                     &mut sys,
