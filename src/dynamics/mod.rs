@@ -148,6 +148,18 @@ pub struct Dynamics {
     /// Half the longest coastline segment, m: the polyline distance is at least the distance
     /// to the nearest coastal point minus this.
     coast_half_segment: f64,
+    /// The coastal points' stencil factors (they do not move); `None` when any is out of
+    /// range (then no generator gets factors).
+    coast_stencil: Option<Vec<[f64; 2]>>,
+}
+
+/// The stress stencil's [`Gaussian::stencil_factor`]s of x and y at every point, or `None`
+/// when any point is out of the factors' range.
+fn stencil_factors(k: &Gaussian, d: f64, x: &[f64], y: &[f64]) -> Option<Vec<[f64; 2]>> {
+    x.iter()
+        .zip(y)
+        .map(|(&x, &y)| Some([k.stencil_factor(d, x)?, k.stencil_factor(d, y)?]))
+        .collect()
 }
 
 /// Diagnostic terms of the momentum balance of one cell, N/m² (for tests and output).
@@ -304,6 +316,14 @@ impl Dynamics {
         basin: Basin,
     ) -> Self {
         let coast_index = NearestPoint::new(&basin.coast_x, &basin.coast_y);
+        let params = MomentumParams::from_config(cfg);
+        let kernel = Gaussian::new(cfg.sph.kernel, cfg.length_scale());
+        let coast_stencil = stencil_factors(
+            &kernel,
+            params.stress_offset,
+            &basin.coast_x,
+            &basin.coast_y,
+        );
         let mut coast_prev = vec![u32::MAX; basin.n_coast()];
         let mut longest: f64 = 0.0;
         for (i, &n) in basin.coast_next.iter().enumerate() {
@@ -317,8 +337,8 @@ impl Dynamics {
             }
         }
         Dynamics {
-            params: MomentumParams::from_config(cfg),
-            kernel: Gaussian::new(cfg.sph.kernel, cfg.length_scale()),
+            params,
+            kernel,
             rheology,
             wind,
             ocean,
@@ -335,6 +355,7 @@ impl Dynamics {
             coast_index,
             coast_prev,
             coast_half_segment: 0.5 * longest,
+            coast_stencil,
         }
     }
 
@@ -385,17 +406,11 @@ impl Dynamics {
         pts.h.resize(n + nc, p.coast_h);
         pts.conc.resize(n + nc, p.coast_a);
         pts.area.resize(n + nc, p.coast_area);
-        let d = p.stress_offset;
-        let k = &self.kernel;
         pts.stencil.clear();
-        for (&x, &y) in pts.x.iter().zip(&pts.y) {
-            match (k.stencil_factor(d, x), k.stencil_factor(d, y)) {
-                (Some(fx), Some(fy)) => pts.stencil.push([fx, fy]),
-                _ => {
-                    pts.stencil.clear();
-                    break;
-                }
-            }
+        let cells = stencil_factors(&self.kernel, p.stress_offset, &pts.x[..n], &pts.y[..n]);
+        if let (Some(c), Some(coast)) = (cells, &self.coast_stencil) {
+            pts.stencil.extend(c);
+            pts.stencil.extend_from_slice(coast);
         }
     }
 
