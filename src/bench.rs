@@ -44,11 +44,11 @@ pub fn run(
     let cells_start = sim.cells.len();
     let wall = Instant::now();
     let mut cell_steps = 0usize;
-    while !sim.finished() {
-        sim.full_step()?;
+    sim.run_with(&mut [], &mut |sim| {
         cell_steps += sim.cells.len();
-        progress(&sim);
-    }
+        progress(sim);
+        Ok(false)
+    })?;
     let wall_s = wall.elapsed().as_secs_f64();
     let mean_cells = cell_steps as f64 / sim.steps.len().max(1) as f64;
     let rhs = sim.stats.rhs_evals as f64;

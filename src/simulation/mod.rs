@@ -793,6 +793,16 @@ impl Simulation {
 
     /// Run to the end, calling every callback before the first step and after each full step.
     pub fn run(&mut self, callbacks: &mut [&mut dyn Callback]) -> Result<()> {
+        self.run_with(callbacks, &mut |_| Ok(false))
+    }
+
+    /// [`Simulation::run`], with `after` called after each full step's watchdog and
+    /// callbacks: it may stop the run early by returning `true`.
+    pub fn run_with(
+        &mut self,
+        callbacks: &mut [&mut dyn Callback],
+        after: &mut dyn FnMut(&Simulation) -> Result<bool>,
+    ) -> Result<()> {
         for c in callbacks.iter_mut() {
             c.call(self)?;
         }
@@ -801,6 +811,9 @@ impl Simulation {
             self.watchdog()?;
             for c in callbacks.iter_mut() {
                 c.call(self)?;
+            }
+            if after(self)? {
+                break;
             }
         }
         Ok(())
@@ -1169,7 +1182,8 @@ pub fn run_to_dir_with(
     };
     let write_traj = sim.cfg.output.trajectories;
     let crash_meta = traj.writer.meta().clone();
-    let outcome: Result<Option<std::path::PathBuf>> = (|| {
+    let mut interrupted: Option<std::path::PathBuf> = None;
+    let outcome = {
         let mut all: Vec<&mut dyn Callback> = Vec::with_capacity(callbacks.len() + 1);
         if write_traj {
             all.push(&mut traj);
@@ -1177,21 +1191,15 @@ pub fn run_to_dir_with(
         for c in callbacks.iter_mut() {
             all.push(&mut **c);
         }
-        for c in all.iter_mut() {
-            c.call(&sim)?;
-        }
         let every = opts.checkpoint_every_s;
         let next = |t: f64, dt: f64| ((t / dt + 1e-9).floor() + 1.0) * dt;
         let mut next_ck = every.map(|dt| next(sim.t, dt));
-        while !sim.finished() {
-            sim.full_step()?;
-            sim.watchdog()?;
-            for c in all.iter_mut() {
-                c.call(&sim)?;
+        sim.run_with(&mut all, &mut |sim| {
+            if sim.finished() {
+                return Ok(false);
             }
             if let (Some(dt), Some(due)) = (every, next_ck)
                 && sim.t >= due - 1e-6
-                && !sim.finished()
             {
                 let path = out.join(checkpoint::Checkpoint::file_name(sim.t));
                 sim.checkpoint(cells_start, volume_start)?.write(&path)?;
@@ -1202,33 +1210,30 @@ pub fn run_to_dir_with(
                 .stop
                 .as_ref()
                 .is_some_and(|s| s.load(std::sync::atomic::Ordering::SeqCst));
-            if stop && !sim.finished() {
+            if stop {
                 let path = out.join(checkpoint::Checkpoint::file_name(sim.t));
                 sim.checkpoint(cells_start, volume_start)?.write(&path)?;
-                return Ok(Some(path));
+                interrupted = Some(path);
             }
-        }
-        Ok(None)
-    })();
-    let interrupted = match outcome {
-        Ok(i) => i,
-        Err(e) => {
-            let mut meta = crash_meta;
-            meta.title = format!("sphice crash state: {}", sim.cfg.scenario.name);
-            meta.extra.push(("diagnostic".into(), format!("{e:#}")));
-            let mut w = TrajectoryWriter::new(meta);
-            let path = out.join("crash-state.nc");
-            let saved = w.push(sim.snapshot()).and_then(|_| w.write(&path));
-            return Err(match saved {
-                Ok(()) => e.context(format!(
-                    "the run stopped at model day {:.2}; the state after the last good full step is in {}",
-                    sim.t / crate::config::DAY_S,
-                    path.display()
-                )),
-                Err(w) => e.context(format!("(and writing {} failed: {w:#})", path.display())),
-            });
-        }
+            Ok(stop)
+        })
     };
+    if let Err(e) = outcome {
+        let mut meta = crash_meta;
+        meta.title = format!("sphice crash state: {}", sim.cfg.scenario.name);
+        meta.extra.push(("diagnostic".into(), format!("{e:#}")));
+        let mut w = TrajectoryWriter::new(meta);
+        let path = out.join("crash-state.nc");
+        let saved = w.push(sim.snapshot()).and_then(|_| w.write(&path));
+        return Err(match saved {
+            Ok(()) => e.context(format!(
+                "the run stopped at model day {:.2}; the state after the last good full step is in {}",
+                sim.t / crate::config::DAY_S,
+                path.display()
+            )),
+            Err(w) => e.context(format!("(and writing {} failed: {w:#})", path.display())),
+        });
+    }
     if write_traj {
         traj.writer.write(&out.join("trajectories.nc"))?;
     }
