@@ -32,6 +32,16 @@ pub fn check_size(path: &Path, limit: u64, what: &str, key: &str) -> Result<u64>
     Ok(len)
 }
 
+/// The size of a NetCDF input under [`MAX_NETCDF_BYTES`]; `what` names it in errors.
+pub fn check_netcdf_size(path: &Path, what: &str) -> Result<u64> {
+    check_size(path, MAX_NETCDF_BYTES, what, "MAX_NETCDF_BYTES")
+}
+
+/// The size of a shapefile under [`MAX_SHAPEFILE_BYTES`].
+pub fn check_shapefile_size(path: &Path, what: &str) -> Result<u64> {
+    check_size(path, MAX_SHAPEFILE_BYTES, what, "MAX_SHAPEFILE_BYTES")
+}
+
 /// Read a text file of at most `limit` bytes.
 pub fn read_text(path: &Path, limit: u64, what: &str, key: &str) -> Result<String> {
     check_size(path, limit, what, key)?;

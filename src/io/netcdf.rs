@@ -169,12 +169,7 @@ fn units_of(v: &NcVariable) -> Option<String> {
 impl LatLonFile {
     /// Open `path` and find the coordinates of the data variable `var`.
     pub fn open(path: &Path, var: &str, names: &CoordNames) -> Result<LatLonFile> {
-        crate::io::limits::check_size(
-            path,
-            crate::io::limits::MAX_NETCDF_BYTES,
-            "NetCDF file",
-            "MAX_NETCDF_BYTES",
-        )?;
+        crate::io::limits::check_netcdf_size(path, "NetCDF file")?;
         let file = NcFile::open(path)
             .map_err(|e| anyhow!("{}: cannot open as NetCDF: {e}", path.display()))?;
         let here = || path.display().to_string();
