@@ -39,7 +39,12 @@ pub fn builtin(name: &str) -> Option<&'static str> {
 
 /// Load a scenario from a file path, or by built-in name when no such file exists.
 pub fn load(spec: &str, overrides: &[String]) -> Result<Config> {
-    let (table, origin) = load_table(spec, Path::new("."), 0)?;
+    load_in(spec, Path::new("."), overrides)
+}
+
+/// [`load`] with a relative `spec` tried against `dir` first (a sweep file's base).
+pub fn load_in(spec: &str, dir: &Path, overrides: &[String]) -> Result<Config> {
+    let (table, origin) = load_table(spec, dir, 0)?;
     Config::from_table(table, overrides).map_err(|e| e.context(format!("in {origin}")))
 }
 

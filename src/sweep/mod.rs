@@ -289,16 +289,8 @@ impl SweepFile {
 
     /// The resolved configuration of a variant (`sweep_dir` resolves a relative base).
     pub fn config(&self, v: &Variant, sweep_dir: &Path) -> Result<Config> {
-        let base = {
-            let p = sweep_dir.join(&self.sweep.base);
-            if p.exists() {
-                p.display().to_string()
-            } else {
-                self.sweep.base.clone()
-            }
-        };
         let set: Vec<String> = [self.sweep.set.clone(), v.set.clone()].concat();
-        let mut cfg = crate::scenario::load(&base, &set)
+        let mut cfg = crate::scenario::load_in(&self.sweep.base, sweep_dir, &set)
             .with_context(|| format!("variant {} ({} = {})", v.id, v.parameter, v.value))?;
         if let Some(d) = self.sweep.days {
             cfg.set_days(d)?;
