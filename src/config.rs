@@ -52,6 +52,73 @@ pub struct Config {
     pub tracing: TracingConfig,
     /// Checks after every full step that stop a run going wrong.
     pub watchdog: WatchdogConfig,
+    /// Assimilation of buoy drift (off by default).
+    pub assimilate: AssimilateConfig,
+}
+
+/// What the assimilation of buoy drift (issue 11, [`crate::assimilate`]) does.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum AssimilateMode {
+    /// No assimilation (the paper's model).
+    #[default]
+    None,
+    /// Newtonian nudging of cell velocities toward the buoys' latest observed drift.
+    Velocity,
+    /// Each buoy is tied to a cell, whose track (and, by SPH weights, its neighbours') is
+    /// pulled toward the buoy's observed track.
+    Position,
+}
+
+/// Assimilation of buoy drift (issue 11): the observations, their weights, the relaxation and
+/// the split of the buoys into assimilated and withheld sets.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct AssimilateConfig {
+    /// `none`, `velocity` or `position`.
+    pub mode: AssimilateMode,
+    /// The buoys: `builtin:iabp-2024h1`, a prepared CSV (`sphice prep iabp`), or raw IABP
+    /// files/directories separated by `;` (`sphice run --assimilate PATH` sets it).
+    pub buoys: String,
+    /// Length scale of the SPH weights exp(−r²/L²) that spread an observation to cells, m
+    /// **[DEC]** 100 km.
+    pub length_scale_m: f64,
+    /// Relaxation time of the velocity nudging, s **[DEC]** 1 day.
+    pub timescale_s: f64,
+    /// Position mode: the track misfit is removed over this window, s **[DEC]** 1 day.
+    pub window_s: f64,
+    /// An observation whose latest fix is older than this (at the model time) is not used, s.
+    pub max_age_s: f64,
+    /// Two fixes farther apart than this give no velocity, s.
+    pub max_interval_s: f64,
+    /// A buoy velocity above this is a bad fix and not used, m/s.
+    pub max_speed_ms: f64,
+    /// Fraction of the buoys (by id) withheld from the assimilation, for cross-validation.
+    pub withhold_fraction: f64,
+    /// Seed of the split by id.
+    pub seed: u64,
+    /// The withheld buoys: filled in at the start of an assimilated run from the fraction and
+    /// the seed, or given to choose the split by hand.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub withheld_ids: Option<Vec<String>>,
+}
+
+impl Default for AssimilateConfig {
+    fn default() -> Self {
+        Self {
+            mode: AssimilateMode::None,
+            buoys: "builtin:iabp-2024h1".into(),
+            length_scale_m: 100e3,
+            timescale_s: 86400.0,
+            window_s: 86400.0,
+            max_age_s: 86400.0,
+            max_interval_s: 86400.0,
+            max_speed_ms: 1.0,
+            withhold_fraction: 0.0,
+            seed: 0,
+            withheld_ids: None,
+        }
+    }
 }
 
 /// The watchdog (issue 10): after every full step the run stops, with a diagnostic of the
@@ -1133,6 +1200,19 @@ impl Config {
         opt("cells.create_distance_m", self.cells.create_distance_m)?;
         opt("watchdog.min_substep_s", self.watchdog.min_substep_s)?;
         positive("watchdog.max_speed_ms", self.watchdog.max_speed_ms)?;
+        let a = &self.assimilate;
+        positive("assimilate.length_scale_m", a.length_scale_m)?;
+        positive("assimilate.timescale_s", a.timescale_s)?;
+        positive("assimilate.window_s", a.window_s)?;
+        positive("assimilate.max_age_s", a.max_age_s)?;
+        positive("assimilate.max_interval_s", a.max_interval_s)?;
+        positive("assimilate.max_speed_ms", a.max_speed_ms)?;
+        if !(0.0..1.0).contains(&a.withhold_fraction) {
+            bail!(
+                "config key `assimilate.withhold_fraction` must be in [0, 1), got {}",
+                a.withhold_fraction
+            );
+        }
         if d.kind == DomainKind::Box && !(d.xmax_m > d.xmin_m && d.ymax_m > d.ymin_m) {
             bail!(
                 "config keys `domain.xmin_m < domain.xmax_m` and `domain.ymin_m < domain.ymax_m` are required for a box domain"

@@ -7,9 +7,10 @@
 //!
 //! Modules in dependency order: [`config`] → [`geo`] → [`sph`] → [`rheology`] → [`forcing`] →
 //! [`thermo`] → [`cells`] → [`dynamics`] → [`integrate`] → [`scenario`] → [`io`] →
-//! [`simulation`], with [`bench`] timing the whole.
+//! [`simulation`] (with [`assimilate`] nudging it toward buoys), with [`bench`] timing the whole.
 #![warn(missing_docs)]
 
+pub mod assimilate;
 pub mod bench;
 pub mod cells;
 pub mod config;

@@ -50,6 +50,17 @@ enum Command {
         /// defaults to the file's.
         #[arg(long, value_name = "FILE", conflicts_with_all = ["scenario", "set", "days"])]
         restart: Option<PathBuf>,
+        /// Assimilate buoy drift: IABP files or directories, a prepared file, or
+        /// builtin:iabp-2024h1. Nudges velocities (assimilate.mode = velocity) unless
+        /// --set assimilate.mode=position.
+        #[arg(long, value_name = "PATH", num_args = 1..)]
+        assimilate: Vec<String>,
+        /// Withhold this fraction of the buoys (by id) from the assimilation, for validation.
+        #[arg(long, value_name = "FRACTION", requires = "assimilate")]
+        withhold: Option<f64>,
+        /// Seed of the split of the buoys into assimilated and withheld.
+        #[arg(long, requires = "withhold")]
+        seed: Option<u64>,
     },
     /// Run a parameter sweep (e.g. sweeps/paper-tables.toml): every variant in parallel,
     /// validated against the buoys; writes DIR/sweep.csv and DIR/sweep.md. Resumes: variants
@@ -111,6 +122,17 @@ enum Command {
         /// Skip the free-drift baseline.
         #[arg(long)]
         no_free_drift: bool,
+        /// For an assimilated run: the same configuration without assimilation, as the
+        /// baseline (default: run it into RUN_DIR/unassimilated).
+        #[arg(long)]
+        unassimilated: Option<PathBuf>,
+        /// Score only the buoys this fraction of a split withholds (default: the run's own
+        /// split, when it assimilated buoys).
+        #[arg(long, value_name = "FRACTION")]
+        withhold: Option<f64>,
+        /// Seed of that split.
+        #[arg(long, requires = "withhold", default_value_t = 0)]
+        seed: u64,
     },
     /// Interpolate a run's u, v, h and A to a regular EPSG:3413 grid (SPH eq 2) and write a
     /// CF-1.8 NetCDF file (default RUN_DIR/grid.nc).
@@ -523,6 +545,26 @@ fn stop_on_signal() -> Result<Arc<AtomicBool>> {
     Ok(flag)
 }
 
+/// The `--set` overrides of `--assimilate PATH… [--withhold F] [--seed S]`, before the user's
+/// own (which win).
+fn assimilate_overrides(paths: &[String], withhold: Option<f64>, seed: Option<u64>) -> Vec<String> {
+    if paths.is_empty() {
+        return vec![];
+    }
+    let quoted = toml::Value::String(paths.join(";")).to_string();
+    let mut set = vec![
+        "assimilate.mode=\"velocity\"".to_string(),
+        format!("assimilate.buoys={quoted}"),
+    ];
+    if let Some(f) = withhold {
+        set.push(format!("assimilate.withhold_fraction={f:?}"));
+    }
+    if let Some(s) = seed {
+        set.push(format!("assimilate.seed={s}"));
+    }
+    set
+}
+
 fn run(
     scenario_spec: &str,
     out: Option<PathBuf>,
@@ -581,48 +623,81 @@ fn image_in(dir: &std::path::Path, stem: &str, svg: bool) -> PathBuf {
     dir.join(format!("{stem}.{}", if svg { "svg" } else { "png" }))
 }
 
-/// Validate a run directory, running its free-drift companion first when needed.
+/// Run `cfg` into `dir` unless a complete run of the same configuration is there already.
+fn companion(cfg: &sphice::config::Config, dir: &Path, what: &str) -> Result<()> {
+    let same = sphice::config::Config::load(&dir.join("config.toml"), &[]).is_ok_and(|c| &c == cfg)
+        && std::fs::read_to_string(dir.join("run.json"))
+            .ok()
+            .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+            .is_some_and(|j| j["status"] == "complete");
+    if same {
+        eprintln!("[sphice] {what} baseline: reusing {}", dir.display());
+        return Ok(());
+    }
+    eprintln!(
+        "[sphice] {what} baseline: running it into {}",
+        dir.display()
+    );
+    run_from(RunFrom::Start(cfg.clone()), dir, &RunOptions::default())
+}
+
+/// Validate a run directory, running its free-drift companion (and, for an assimilated run,
+/// its unassimilated companion) first when needed.
 fn validate(
     run_dir: &std::path::Path,
     buoys: &[PathBuf],
     free_drift: Option<PathBuf>,
     no_free_drift: bool,
+    unassimilated: Option<PathBuf>,
+    withheld: Option<(f64, u64)>,
 ) -> Result<()> {
+    let cfg = sphice::config::Config::load(&run_dir.join("config.toml"), &[])
+        .with_context(|| format!("{} is not a run directory", run_dir.display()))?;
     let fd_dir = if no_free_drift {
         None
     } else if let Some(d) = free_drift {
         Some(d)
     } else {
-        let cfg = sphice::config::Config::load(&run_dir.join("config.toml"), &[])?;
-        let fd_cfg = sphice::validate::free_drift_config(&cfg);
         let dir = run_dir.join("free-drift");
-        let same = sphice::config::Config::load(&dir.join("config.toml"), &[])
-            .is_ok_and(|c| c == fd_cfg)
-            && std::fs::read_to_string(dir.join("run.json"))
-                .ok()
-                .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
-                .is_some_and(|j| j["status"] == "complete");
-        if same {
-            eprintln!("[sphice] free-drift baseline: reusing {}", dir.display());
-        } else {
-            eprintln!(
-                "[sphice] free-drift baseline: running the same configuration with the internal stress off"
-            );
-            run_from(RunFrom::Start(fd_cfg), &dir, &RunOptions::default())?;
-        }
+        companion(
+            &sphice::validate::free_drift_config(&cfg),
+            &dir,
+            "free-drift (same configuration, internal stress off)",
+        )?;
+        Some(dir)
+    };
+    let ua_dir = if cfg.assimilate.mode == sphice::config::AssimilateMode::None {
+        None
+    } else if let Some(d) = unassimilated {
+        Some(d)
+    } else {
+        let mut c = cfg.clone();
+        c.assimilate = Default::default();
+        let dir = run_dir.join("unassimilated");
+        companion(
+            &c,
+            &dir,
+            "unassimilated (same configuration, no assimilation)",
+        )?;
         Some(dir)
     };
     let buoys = (!buoys.is_empty()).then_some(buoys);
-    let v = sphice::validate::validate_dir(
+    let extras = sphice::validate::Extras {
+        free_drift: fd_dir.as_deref(),
+        unassimilated: ua_dir.as_deref(),
+        withheld,
+    };
+    let v = sphice::validate::validate_dir_with(
         run_dir,
         buoys,
-        fd_dir.as_deref(),
+        &extras,
         &sphice::validate::Options::default(),
     )?;
     eprintln!(
-        "[sphice] validation against {} buoy-days ({}):\n{}",
+        "[sphice] validation against {} buoy-days ({}), {}:\n{}",
         v.counts.used,
         v.buoys,
+        v.scored_buoys.note,
         sphice::validate::report::headline(&v)
     );
     eprintln!(
@@ -642,6 +717,9 @@ fn main() {
             days,
             checkpoint_every,
             restart,
+            assimilate,
+            withhold,
+            seed,
         }) => (|| {
             let opts = RunOptions {
                 checkpoint_every_s: checkpoint_every
@@ -664,14 +742,18 @@ fn main() {
                     );
                     run_from(RunFrom::Checkpoint(Box::new(ck)), &out, &opts)
                 }
-                None => run(
-                    scenario.as_deref().unwrap_or_default(),
-                    out,
-                    set,
-                    days,
-                    &opts,
-                )
-                .map(|_| ()),
+                None => {
+                    let mut all = assimilate_overrides(&assimilate, withhold, seed);
+                    all.extend(set);
+                    run(
+                        scenario.as_deref().unwrap_or_default(),
+                        out,
+                        all,
+                        days,
+                        &opts,
+                    )
+                    .map(|_| ())
+                }
             }
         })(),
         Some(Command::Validate {
@@ -679,7 +761,17 @@ fn main() {
             buoys,
             free_drift,
             no_free_drift,
-        }) => validate(&run_dir, &buoys, free_drift, no_free_drift),
+            unassimilated,
+            withhold,
+            seed,
+        }) => validate(
+            &run_dir,
+            &buoys,
+            free_drift,
+            no_free_drift,
+            unassimilated,
+            withhold.map(|f| (f, seed)),
+        ),
         Some(Command::Prep { what }) => prep(what),
         Some(Command::Grid {
             run_dir,
@@ -809,7 +901,7 @@ fn main() {
                     ..Default::default()
                 },
             )
-            .and_then(|dir| validate(&dir, &[], None, false))
+            .and_then(|dir| validate(&dir, &[], None, false, None, None))
         }
     };
     if let Err(e) = result {

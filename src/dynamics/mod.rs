@@ -679,6 +679,8 @@ pub struct CellSystem<'a> {
     /// Per cell, (x₀, y₀, c): a position at the start of the full step and its
     /// [`Dynamics::coast_clearance`]. Empty: always evaluate the coastal force.
     pub coast_clear: Vec<[f64; 3]>,
+    /// The assimilation's nudge of each cell over the full step (empty: none).
+    pub nudge: Vec<crate::assimilate::Nudge>,
 }
 
 impl<'a> CellSystem<'a> {
@@ -698,6 +700,7 @@ impl<'a> CellSystem<'a> {
             scratch: Points::default(),
             volume_sources,
             coast_clear,
+            nudge: vec![],
         }
     }
 
@@ -725,12 +728,20 @@ impl OdeSystem for CellSystem<'_> {
         let dynamics = self.dynamics;
         let nl = self.neighbours;
         let clear = &self.coast_clear;
+        let nudge = &self.nudge;
         dydt.par_chunks_mut(4).enumerate().for_each(|(i, out)| {
             let near = clear.get(i).is_none_or(|&[x0, y0, c]| {
                 let (dx, dy) = (y[4 * i] - x0, y[4 * i + 1] - y0);
                 c <= 0.0 || dx * dx + dy * dy >= c * c
             });
-            let d = dynamics.derivative(t, i, nl.of(i), &pts, cells.h[i], near);
+            let mut d = dynamics.derivative(t, i, nl.of(i), &pts, cells.h[i], near);
+            if let Some(n) = nudge.get(i) {
+                let a = n.acceleration([y[4 * i + 2], y[4 * i + 3]]);
+                d[0] += n.drift[0];
+                d[1] += n.drift[1];
+                d[2] += a[0];
+                d[3] += a[1];
+            }
             out.copy_from_slice(&d);
         });
     }

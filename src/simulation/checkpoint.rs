@@ -15,13 +15,14 @@ use anyhow::{Context, Result, bail};
 use serde::{Deserialize, Serialize};
 
 use super::{Export, FullStepInfo, Simulation, VolumeBudget};
+use crate::assimilate::{AssimilationStats, Tie};
 use crate::cells::Cells;
 use crate::config::{Config, DAY_S};
 use crate::integrate::{Integrator, StepStats};
 use crate::sph::NeighbourLists;
 
 const MAGIC: &[u8; 8] = b"SPHICECK";
-const FORMAT_VERSION: u32 = 1;
+const FORMAT_VERSION: u32 = 2;
 /// Largest restart file read, bytes (a 10-year, 2 000-cell state is a few tens of MB).
 pub const MAX_CHECKPOINT_BYTES: u64 = 2 << 30;
 
@@ -49,6 +50,8 @@ pub struct Checkpoint {
     merges: usize,
     budget: VolumeBudget,
     created: Export,
+    /// The assimilation's ties and counts (version 2).
+    assimilation: Option<(Vec<Tie>, AssimilationStats)>,
 }
 
 impl Simulation {
@@ -78,6 +81,10 @@ impl Simulation {
             merges: self.merges,
             budget: self.budget.clone(),
             created: self.created.clone(),
+            assimilation: self
+                .assimilation
+                .as_ref()
+                .map(|a| (a.ties.clone(), a.stats.clone())),
         })
     }
 
@@ -109,6 +116,14 @@ impl Simulation {
         sim.merges = ck.merges;
         sim.budget = ck.budget.clone();
         sim.created = ck.created.clone();
+        match (&mut sim.assimilation, &ck.assimilation) {
+            (Some(a), Some((ties, stats))) => {
+                a.ties = ties.clone();
+                a.stats = stats.clone();
+            }
+            (None, None) => {}
+            _ => bail!("the checkpoint's assimilation state does not match its configuration"),
+        }
         Ok(sim)
     }
 }

@@ -144,6 +144,10 @@ pub struct Simulation {
     pub budget: VolumeBudget,
     /// New cells made where open water froze, with their ice.
     pub created: Export,
+    /// The assimilation of buoy drift, when configured.
+    pub assimilation: Option<crate::assimilate::Assimilation>,
+    /// The assimilation's nudges of the last full step, per cell (empty: none).
+    pub nudge: Vec<crate::assimilate::Nudge>,
     /// Candidate sites of new cells (the initial lattice's open-ocean nodes).
     sites: Vec<[f64; 2]>,
     /// The tracing regions in the plane, for new cells' tags.
@@ -164,8 +168,13 @@ pub trait Callback {
 
 impl Simulation {
     /// Build the initial state of a resolved configuration.
-    pub fn new(cfg: Config) -> Result<Simulation> {
+    pub fn new(mut cfg: Config) -> Result<Simulation> {
         let init = scenario::build(&cfg)?;
+        let assimilation = crate::assimilate::Assimilation::from_config(&cfg)?;
+        if let Some(a) = &assimilation {
+            // the resolved configuration records the split
+            cfg.assimilate.withheld_ids = Some(a.split.withheld.clone());
+        }
         let t = &cfg.time;
         let rk = match t.integrator {
             IntegratorKind::Rkf45 => Integrator::Rkf45(Rkf45::new(Rkf45Options {
@@ -220,6 +229,8 @@ impl Simulation {
                 ice_area_m2: 0.0,
                 volume_m3: 0.0,
             },
+            assimilation,
+            nudge: vec![],
             sites,
             regions,
             neighbours: NeighbourLists::default(),
@@ -262,12 +273,16 @@ impl Simulation {
         self.cells.pack(&mut self.y);
         dydt.resize(self.y.len(), 0.0);
         let mut sources = [0.0; 2];
-        let sys = CellSystem::new(
+        let n = self.cells.len();
+        let mut sys = CellSystem::new(
             &self.dynamics,
             &mut self.cells,
             &self.neighbours,
             &mut sources,
         );
+        if self.nudge.len() == n {
+            sys.nudge = self.nudge.clone();
+        }
         sys.rhs(self.t, &self.y, dydt);
     }
 
@@ -310,6 +325,10 @@ impl Simulation {
         let t0 = self.t;
         let v0 = self.cells.volume();
         let mut sources = [0.0; 2];
+        self.nudge = match &mut self.assimilation {
+            Some(a) => a.nudges(t0, &self.cells),
+            None => vec![],
+        };
         {
             let mut sys = CellSystem::new(
                 &self.dynamics,
@@ -317,6 +336,7 @@ impl Simulation {
                 &self.neighbours,
                 &mut sources,
             );
+            sys.nudge = self.nudge.clone();
             self.rk
                 .integrate(
                     &mut sys,
@@ -424,19 +444,32 @@ impl Simulation {
         let forces = tm.map_or("no neighbour list".into(), |tm| {
             let m = self.cfg.physics.rho_ice * c.h[i].max(self.cfg.physics.h_min_m);
             let coriolis = [tm.f * c.v[i] * m, -tm.f * c.u[i] * m];
+            let nudge = self.nudge.get(i).copied().unwrap_or_default();
+            let a = nudge.acceleration([c.u[i], c.v[i]]);
+            let nudging = [m * a[0], m * a[1]];
             let terms = [
                 ("air", tm.air),
                 ("water", tm.water),
                 ("stress divergence", tm.stress_div),
                 ("coast", tm.coast),
                 ("Coriolis", coriolis),
+                ("nudging", nudging),
             ];
             let largest = terms
                 .iter()
                 .max_by(|a, b| a.1[0].hypot(a.1[1]).total_cmp(&b.1[0].hypot(b.1[1])))
                 .map_or("", |t| t.0);
+            let assim = if self.assimilation.is_some() {
+                format!(
+                    ", nudging {} (assimilation; drift correction {} m/s)",
+                    v(nudging),
+                    v(nudge.drift)
+                )
+            } else {
+                String::new()
+            };
             format!(
-                "forces (N/m²): air {}, water {}, stress divergence {}, coast {}, Coriolis {}; largest term: {largest}",
+                "forces (N/m²): air {}, water {}, stress divergence {}, coast {}, Coriolis {}{assim}; largest term: {largest}",
                 v(tm.air),
                 v(tm.water),
                 v(tm.stress_div),
@@ -1057,6 +1090,7 @@ pub fn summary(
         "wall_seconds": wall_s,
         "threads": rayon::current_num_threads(),
         "sphice_version": crate::VERSION,
+        "assimilation": sim.assimilation.as_ref().map(|a| a.summary()),
     })
 }
 
@@ -1152,6 +1186,13 @@ pub fn run_to_dir_with(
     };
     let (cells_start, volume_start) = start;
     write_atomic(&out.join("config.toml"), sim.cfg.to_toml()?.as_bytes())?;
+    let split_path = out.join("assimilation.json");
+    match &sim.assimilation {
+        Some(a) => write_json(&split_path, &serde_json::to_value(&a.split)?)?,
+        None if split_path.exists() => std::fs::remove_file(&split_path)
+            .with_context(|| format!("cannot remove {}", split_path.display()))?,
+        None => {}
+    }
     let basin = &sim.dynamics.basin;
     if basin.n_coast() > 0 {
         let proj = &sim.dynamics.projection;

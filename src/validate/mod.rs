@@ -445,6 +445,56 @@ pub struct Validation {
     pub buoys: String,
     /// Daily time series.
     pub daily: Vec<DailyRow>,
+    /// Which buoys were scored: all, or only those an assimilation split withheld.
+    pub scored_buoys: ScoredBuoys,
+}
+
+/// Which buoys a validation scored (issue 11): every buoy, or only the buoys the split of an
+/// assimilated run (or of `sphice validate --withhold`) withheld, so that no run scores itself
+/// on what it assimilated.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct ScoredBuoys {
+    /// `all` or `withheld`.
+    pub set: String,
+    /// The split's withheld fraction (0: none).
+    pub withhold_fraction: f64,
+    /// The split's seed.
+    pub seed: u64,
+    /// Ids of the buoys scored when only the withheld ones are.
+    pub withheld_ids: Vec<String>,
+    /// Buoys left out of the scores because the run assimilated them.
+    pub assimilated_left_out: usize,
+    /// A sentence for the report.
+    pub note: String,
+}
+
+/// Keep only the records of the buoys `split` withholds; the [`ScoredBuoys`] says what was
+/// kept.
+pub fn withheld_records(
+    records: Vec<BuoyRecord>,
+    split: &crate::assimilate::Split,
+) -> (Vec<BuoyRecord>, ScoredBuoys) {
+    let (fraction, seed) = (split.fraction, split.seed);
+    let kept: Vec<BuoyRecord> = records
+        .into_iter()
+        .filter(|r| split.is_withheld(&r.id))
+        .collect();
+    let note = format!(
+        "scored on the {} buoys withheld from the assimilation (fraction {fraction}, seed {seed}); {} assimilated buoys left out",
+        split.withheld.len(),
+        split.assimilated.len()
+    );
+    (
+        kept,
+        ScoredBuoys {
+            set: "withheld".into(),
+            withhold_fraction: fraction,
+            seed,
+            assimilated_left_out: split.assimilated.len(),
+            withheld_ids: split.withheld.clone(),
+            note,
+        },
+    )
 }
 
 /// Validate a run: its trajectories, the buoy records, the wind field that drove it and,
@@ -518,6 +568,11 @@ pub fn validate(
             run_dir: String::new(),
             buoys: String::new(),
             daily,
+            scored_buoys: ScoredBuoys {
+                set: "all".into(),
+                note: "scored on all buoys".into(),
+                ..Default::default()
+            },
         },
         matched,
     ))
@@ -531,6 +586,19 @@ pub fn free_drift_config(cfg: &crate::config::Config) -> crate::config::Config {
     c
 }
 
+/// Companion runs and the buoy subset of [`validate_dir_with`].
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Extras<'a> {
+    /// A free-drift run of the same configuration (baseline `free_drift`).
+    pub free_drift: Option<&'a std::path::Path>,
+    /// The same configuration without assimilation (baseline `unassimilated`), matched to the
+    /// same buoy-days as the run.
+    pub unassimilated: Option<&'a std::path::Path>,
+    /// Score only the buoys this split (fraction, seed) withholds. Default: the run's own
+    /// split when it assimilated buoys.
+    pub withheld: Option<(f64, u64)>,
+}
+
 /// Validate the run in `dir` against `buoys` (raw IABP files or a prepared file; default the
 /// run's own `forcing.buoys`), with the free-drift run in `free_drift_dir` as a baseline, and
 /// write `validation.json`, `validation.md` and the figures into `dir`.
@@ -538,6 +606,22 @@ pub fn validate_dir(
     dir: &std::path::Path,
     buoys: Option<&[std::path::PathBuf]>,
     free_drift_dir: Option<&std::path::Path>,
+    opts: &Options,
+) -> Result<Validation> {
+    let extras = Extras {
+        free_drift: free_drift_dir,
+        ..Default::default()
+    };
+    validate_dir_with(dir, buoys, &extras, opts)
+}
+
+/// [`validate_dir`] with companion runs and a buoy subset. A run that assimilated buoys is
+/// scored only on the buoys its split withheld; when it withheld none, the report says that
+/// the scores are not independent.
+pub fn validate_dir_with(
+    dir: &std::path::Path,
+    buoys: Option<&[std::path::PathBuf]>,
+    extras: &Extras,
     opts: &Options,
 ) -> Result<Validation> {
     use anyhow::Context;
@@ -558,16 +642,68 @@ pub fn validate_dir(
             cfg.forcing.buoys.clone(),
         ),
     };
+    let a = &cfg.assimilate;
+    let assimilated = a.mode != crate::config::AssimilateMode::None;
+    let split = match extras.withheld {
+        Some((f, seed)) => Some(crate::assimilate::Split::of(&records, f, seed)),
+        None if assimilated
+            && (a.withhold_fraction > 0.0
+                || a.withheld_ids.as_ref().is_some_and(|w| !w.is_empty())) =>
+        {
+            Some(crate::assimilate::Split::for_config(a, &records))
+        }
+        None => None,
+    };
+    let (records, scored) = match split {
+        Some(split) => withheld_records(records, &split),
+        None if assimilated => (
+            records,
+            ScoredBuoys {
+                set: "all".into(),
+                note: "scored on all buoys, which the run assimilated: NOT an independent score (run with --withhold)".into(),
+                ..Default::default()
+            },
+        ),
+        None => (
+            records,
+            ScoredBuoys {
+                set: "all".into(),
+                note: "scored on all buoys".into(),
+                ..Default::default()
+            },
+        ),
+    };
     let proj = Projection::from_config(&cfg);
     let wind = crate::forcing::from_config(&cfg, &cfg.wind, crate::forcing::Role::Wind)
         .context("the run's wind, for the wind baseline")?;
-    let fd = free_drift_dir
-        .map(|d| Trajectories::read(&d.join("trajectories.nc")))
-        .transpose()
-        .context("the free-drift run")?;
+    let read = |d: &std::path::Path, what: &str| {
+        Trajectories::read(&d.join("trajectories.nc")).with_context(|| format!("the {what} run"))
+    };
+    let fd = extras
+        .free_drift
+        .map(|d| read(d, "free-drift"))
+        .transpose()?;
     let (mut v, matched) = validate(&traj, &records, &proj, wind.as_ref(), fd.as_ref(), opts)?;
+    if let Some(d) = extras.unassimilated {
+        let ua = read(d, "unassimilated")?;
+        let buoy_days: Vec<BuoyDay> = matched.iter().map(|m| m.buoy.clone()).collect();
+        let mut c = BuoyCounts::default();
+        let m = match_days(&buoy_days, &model_days(&ua), opts, &mut c);
+        if m.len() < buoy_days.len() {
+            bail!(
+                "the unassimilated run {} matches {} of the run's {} buoy-days: it is not a companion of the same cells and days",
+                d.display(),
+                m.len(),
+                buoy_days.len()
+            );
+        }
+        if let Some(s) = score(&model_pairs(&m), opts) {
+            v.baselines.insert("unassimilated".to_string(), s);
+        }
+    }
     v.run_dir = dir.display().to_string();
     v.buoys = source;
+    v.scored_buoys = scored;
     let geo_path = dir.join("domain.geojson");
     let geography = if geo_path.exists() {
         Some(crate::plot::inputs::read_domain_geojson(&geo_path)?)

@@ -84,6 +84,7 @@ pub fn headline(v: &Validation) -> String {
     let _ = writeln!(t, "{HEADER}");
     let _ = writeln!(t, "{}", row("**model**", &v.model.all));
     for (name, label) in [
+        ("unassimilated", "same model, no assimilation"),
         ("free_drift", "free drift"),
         ("wind_single_fit", "wind, one linear fit"),
         ("wind_binned_fit", "wind, fit per bin and month"),
@@ -130,6 +131,7 @@ its R², the speed bias, and the median R² over {:.0}-km × 1-month bins with a
         v.options.bin_m / 1e3,
         v.options.min_per_bin
     );
+    let _ = writeln!(m, "**Buoys scored:** {}.\n", v.scored_buoys.note);
     let _ = writeln!(m, "## Overall\n\n{}", headline(v));
     let _ = writeln!(
         m,
