@@ -85,7 +85,8 @@ pub struct AssimilateConfig {
     pub length_scale_m: f64,
     /// Relaxation time of the velocity nudging, s **[DEC]** 1 day.
     pub timescale_s: f64,
-    /// Position mode: the track misfit is removed over this window, s **[DEC]** 1 day.
+    /// Position mode: the track misfit is removed over this window, s **[DEC]** 1 day (at
+    /// least `time.full_step_s`: the misfit is measured once per full step).
     pub window_s: f64,
     /// An observation whose latest fix is older than this (at the model time) is not used, s.
     pub max_age_s: f64,
@@ -1207,6 +1208,14 @@ impl Config {
         positive("assimilate.max_age_s", a.max_age_s)?;
         positive("assimilate.max_interval_s", a.max_interval_s)?;
         positive("assimilate.max_speed_ms", a.max_speed_ms)?;
+        if a.mode == AssimilateMode::Position && a.window_s < self.time.full_step_s {
+            bail!(
+                "config key `assimilate.window_s` = {} s is shorter than the full step `time.full_step_s` = {} s: \
+                 the misfit, measured once per full step, would be over-corrected and grow (use at least one full step)",
+                a.window_s,
+                self.time.full_step_s
+            );
+        }
         if !(0.0..1.0).contains(&a.withhold_fraction) {
             bail!(
                 "config key `assimilate.withhold_fraction` must be in [0, 1), got {}",

@@ -126,6 +126,9 @@ pub struct GridFields {
     pub values: [Vec<f64>; 4],
     /// SPH length used, m.
     pub length_m: f64,
+    /// Daily fields ([`grid_daily`]): divergence and maximum shear rate of the daily-mean
+    /// velocity per time [time][y][x], 1/s, NaN where a centred difference lacks a node.
+    pub deformation: Option<[Vec<f64>; 2]>,
 }
 
 /// Parse a length such as `25km`, `25 km`, `500m` or `25000` (metres).
@@ -191,6 +194,22 @@ pub const VARS: [(&str, &str, &str, Option<&str>); 4] = [
     ("a", "1", "ice compactness", Some("sea_ice_area_fraction")),
 ];
 
+/// The deformation variables of the daily grid ([`grid_daily`]).
+pub const DAILY_VARS: [(&str, &str, &str, Option<&str>); 2] = [
+    (
+        "div",
+        "s-1",
+        "divergence of the daily-mean ice velocity (centred differences on the grid)",
+        Some("divergence_of_sea_ice_velocity"),
+    ),
+    (
+        "shear",
+        "s-1",
+        "maximum shear rate of the daily-mean ice velocity, sqrt((ux - vy)^2 + (uy + vx)^2)",
+        None,
+    ),
+];
+
 /// Interpolate a run's trajectories to a grid of `spacing` over its domain at the output times
 /// `times` (indices into the trajectory times).
 pub fn grid_run(
@@ -235,6 +254,7 @@ pub fn grid_run(
         static_mask: static_mask.clone(),
         values: Default::default(),
         length_m: length,
+        deformation: None,
     };
     let total = n_nodes * times.len();
     out.mask.reserve_exact(total);
@@ -266,30 +286,146 @@ pub fn grid_run(
             area: &area,
             fields: &refs,
         };
-        let nodes = interpolate_nodes(&grid, &needed, &snap, length, cfg.sph.neighbours);
-        out.times_s.push(traj.times_s[k]);
+        out.push_time(traj.times_s[k], &needed, &snap, cfg.sph.neighbours);
+    }
+    Ok(out)
+}
+
+impl GridFields {
+    /// Interpolate one snapshot of cells (fields u, v, h, a) to the nodes and append it as the
+    /// time `t` (s since the start).
+    fn push_time(&mut self, t: f64, needed: &[bool], snap: &Snapshot, neighbours: usize) {
+        let nodes = interpolate_nodes(&self.grid, needed, snap, self.length_m, neighbours);
+        self.times_s.push(t);
         for (n, node) in nodes.iter().enumerate() {
             match node {
                 Some(v) => {
-                    out.mask.push(mask::ICE);
-                    for (dst, val) in out.values.iter_mut().zip(v) {
+                    self.mask.push(mask::ICE);
+                    for (dst, val) in self.values.iter_mut().zip(v) {
                         dst.push(*val);
                     }
                 }
                 None => {
-                    out.mask.push(if static_mask[n] == mask::ICE {
+                    self.mask.push(if self.static_mask[n] == mask::ICE {
                         mask::NO_CELLS
                     } else {
-                        static_mask[n]
+                        self.static_mask[n]
                     });
-                    for dst in out.values.iter_mut() {
+                    for dst in self.values.iter_mut() {
                         dst.push(f64::NAN);
                     }
                 }
             }
         }
     }
+}
+
+/// Divergence and maximum shear rate, 1/s, of the velocity (u, v) on `grid` (one time, [y][x]):
+/// centred differences, NaN where a neighbour node has no value.
+/// D = ∂u/∂x + ∂v/∂y; shear = √((∂u/∂x − ∂v/∂y)² + (∂u/∂y + ∂v/∂x)²).
+pub fn deformation(grid: &GridSpec, u: &[f64], v: &[f64]) -> [Vec<f64>; 2] {
+    let (nx, ny) = (grid.nx, grid.ny);
+    let mut div = vec![f64::NAN; nx * ny];
+    let mut shear = vec![f64::NAN; nx * ny];
+    let h2 = 2.0 * grid.dx;
+    for j in 1..ny.saturating_sub(1) {
+        for i in 1..nx.saturating_sub(1) {
+            let n = j * nx + i;
+            let (e, w, no, s) = (n + 1, n - 1, n + nx, n - nx);
+            if [e, w, no, s]
+                .iter()
+                .any(|&k| !(u[k].is_finite() && v[k].is_finite()))
+            {
+                continue;
+            }
+            let ux = (u[e] - u[w]) / h2;
+            let uy = (u[no] - u[s]) / h2;
+            let vx = (v[e] - v[w]) / h2;
+            let vy = (v[no] - v[s]) / h2;
+            div[n] = ux + vy;
+            shear[n] = (ux - vy).hypot(uy + vx);
+        }
+    }
+    [div, shear]
+}
+
+/// Daily fields of a run (`sphice grid --daily`): for each day from 00 UTC to 00 UTC in the
+/// trajectories, the cells' daily-mean velocity (displacement over the day / 86 400 s) and
+/// their mid-day h and A at the mid-day positions (as validation uses them), interpolated to
+/// the grid, with the divergence and maximum shear rate of the gridded daily velocity. Times
+/// are the days' middles.
+pub fn grid_daily(
+    cfg: &Config,
+    basin: &Basin,
+    traj: &Trajectories,
+    spacing: f64,
+    length: Option<f64>,
+) -> Result<GridFields> {
+    let mut out = grid_run(cfg, basin, traj, spacing, length, &[])?;
+    let days = crate::validate::model_days(traj);
+    ensure!(
+        !days.is_empty(),
+        "the run has no whole day from 00 UTC to 00 UTC: no daily fields"
+    );
+    let needed: Vec<bool> = out.static_mask.iter().map(|&m| m == mask::ICE).collect();
+    let nn = out.grid.nx * out.grid.ny;
+    // derivatives need a neighbour set that is not truncated inside the kernel: every cell
+    // within 4L (on the initial lattice's density), where the Gaussian is down to e^-16
+    let reach = 4.0 * out.length_m / cfg.grid.dx_m;
+    let neighbours = cfg
+        .sph
+        .neighbours
+        .max((std::f64::consts::PI * reach * reach).ceil() as usize);
+    let mut def: [Vec<f64>; 2] = Default::default();
+    for (t0, day) in &days {
+        let (u, v): (Vec<f64>, Vec<f64>) = day.vel.iter().map(|c| (c[0], c[1])).unzip();
+        let fields: [&[f64]; 4] = [&u, &v, &day.h, &day.a];
+        let snap = Snapshot {
+            xy: &day.xy,
+            area: &day.area,
+            fields: &fields,
+        };
+        let mid = (*t0 - traj.start).num_milliseconds() as f64 / 1e3 + crate::config::DAY_S / 2.0;
+        out.push_time(mid, &needed, &snap, neighbours);
+        let k = out.times_s.len() - 1;
+        let [d, s] = deformation(
+            &out.grid,
+            &out.values[0][k * nn..(k + 1) * nn],
+            &out.values[1][k * nn..(k + 1) * nn],
+        );
+        def[0].extend(d);
+        def[1].extend(s);
+    }
+    out.deformation = Some(def);
     Ok(out)
+}
+
+/// Grid the run in `dir` by day ([`grid_daily`]) and write `out` (default
+/// `dir/grid_daily.nc`).
+pub fn grid_daily_dir(
+    dir: &Path,
+    spacing: f64,
+    length: Option<f64>,
+    out: Option<&Path>,
+) -> Result<GridFields> {
+    let cfg = Config::load(&dir.join("config.toml"), &[])
+        .with_context(|| format!("{} is not a run directory", dir.display()))?;
+    let basin = crate::scenario::basin(&cfg)?;
+    let traj = Trajectories::read(&dir.join("trajectories.nc"))?;
+    let g = grid_daily(&cfg, &basin, &traj, spacing, length)?;
+    let proj = Projection::from_config(&cfg);
+    let path = out.map_or_else(|| dir.join("grid_daily.nc"), Path::to_path_buf);
+    write_grid_nc(
+        &path,
+        &g,
+        &proj,
+        &format!(
+            "sphice run {}: daily-mean velocity and deformation on a {} km grid",
+            cfg.scenario.name,
+            spacing / 1e3
+        ),
+    )?;
+    Ok(g)
 }
 
 fn basin_bbox(basin: &Basin, cfg: &Config) -> (f64, f64, f64, f64) {
@@ -400,12 +536,27 @@ pub fn write_grid_nc(path: &Path, g: &GridFields, proj: &Projection, title: &str
     )?;
     s(&mut ds, "mask", "grid_mapping", gm)?;
     s(&mut ds, "mask", "coordinates", "lat lon")?;
-    for (name, units, long, std) in VARS {
+    let daily = g.deformation.is_some();
+    let extra = if daily { &DAILY_VARS[..] } else { &[] };
+    for (k, &(name, units, long, std)) in VARS.iter().chain(extra).enumerate() {
         ds.add_var_f32(name, &["time", "y", "x"]).map_err(nc_err)?;
         s(&mut ds, name, "units", units)?;
-        s(&mut ds, name, "long_name", long)?;
+        let long = if daily && k < 2 {
+            format!("daily-mean {long}, from the cells' displacement over the day")
+        } else {
+            long.to_string()
+        };
+        s(&mut ds, name, "long_name", &long)?;
         if let Some(st) = std {
             s(&mut ds, name, "standard_name", st)?;
+        }
+        if daily {
+            s(
+                &mut ds,
+                name,
+                "cell_methods",
+                "time: mean (interval: 1 day)",
+            )?;
         }
         s(&mut ds, name, "grid_mapping", gm)?;
         s(&mut ds, name, "coordinates", "lat lon")?;
@@ -438,7 +589,8 @@ pub fn write_grid_nc(path: &Path, g: &GridFields, proj: &Projection, title: &str
         w.write_var_f64("lon", &lon).map_err(nc_err)?;
         let m: Vec<i8> = g.mask.iter().map(|&v| v as i8).collect();
         w.write_var_i8("mask", &m).map_err(nc_err)?;
-        for ((name, ..), vals) in VARS.iter().zip(&g.values) {
+        let fields = g.values.iter().chain(g.deformation.iter().flatten());
+        for ((name, ..), vals) in VARS.iter().chain(extra).zip(fields) {
             let v: Vec<f32> = vals
                 .iter()
                 .map(|x| if x.is_finite() { *x as f32 } else { FILL })
@@ -511,5 +663,101 @@ mod tests {
         let far = aligned_grid((3000e3, 3100e3, 0.0, 100e3), 50e3);
         let out = interpolate_nodes(&far, &vec![true; far.nx * far.ny], &snap, 150e3, 20);
         assert!(out.iter().all(Option::is_none));
+    }
+
+    /// Cells on a 100-km lattice drift for a day in a linear velocity field U(x) = U₀ + A x.
+    /// Their daily-mean velocity is U(x₀), at the mid-day position m = x₀ + U(x₀)·½day, so as a
+    /// function of m its gradient is G = A (I + ½day·A)⁻¹ exactly. The daily grid recovers the
+    /// divergence G₁₁ + G₂₂ and the shear √((G₁₁ − G₂₂)² + (G₁₂ + G₂₁)²) in the interior.
+    #[test]
+    fn daily_deformation_of_a_linear_drift_is_the_velocity_gradient() {
+        let a = [[2e-7, 3e-7], [-1e-7, -0.5e-7]];
+        let u0 = [0.1, -0.05];
+        let half = crate::config::DAY_S / 2.0;
+        let vel = |p: [f64; 2]| {
+            [
+                u0[0] + a[0][0] * p[0] + a[0][1] * p[1],
+                u0[1] + a[1][0] * p[0] + a[1][1] * p[1],
+            ]
+        };
+        let mut t = Trajectories {
+            start: chrono::NaiveDate::from_ymd_opt(2024, 1, 1)
+                .unwrap()
+                .and_hms_opt(0, 0, 0)
+                .unwrap(),
+            times_s: vec![0.0, half, 2.0 * half],
+            ids: vec![],
+            x: vec![],
+            y: vec![],
+            u: vec![],
+            v: vec![],
+            h: vec![],
+            a: vec![],
+            area: vec![],
+            regions: vec![],
+            origin_fraction: vec![],
+        };
+        for i in -20..=20 {
+            for j in -20..=20 {
+                let p0 = [i as f64 * 100e3, j as f64 * 100e3];
+                let w = vel(p0);
+                t.ids.push(t.ids.len() as u64);
+                for &s in &t.times_s.clone() {
+                    t.x.push(p0[0] + w[0] * s);
+                    t.y.push(p0[1] + w[1] * s);
+                    t.u.push(w[0]);
+                    t.v.push(w[1]);
+                    t.h.push(2.0);
+                    t.a.push(1.0);
+                    t.area.push(1e10);
+                }
+            }
+        }
+        let mut cfg = Config::from_toml_str("", &[]).unwrap();
+        cfg.grid.dx_m = 100e3;
+        cfg.grid.nx = 41;
+        cfg.grid.ny = 41;
+        cfg.grid.x0_m = -2000e3;
+        cfg.grid.y0_m = -2000e3;
+        let basin = crate::scenario::basin(&cfg).unwrap();
+        let g = grid_daily(&cfg, &basin, &t, 25e3, Some(150e3)).unwrap();
+        assert_eq!(g.times_s, [half]);
+        // G = A (I + ½day A)⁻¹
+        let m = [
+            [1.0 + half * a[0][0], half * a[0][1]],
+            [half * a[1][0], 1.0 + half * a[1][1]],
+        ];
+        let det = m[0][0] * m[1][1] - m[0][1] * m[1][0];
+        let inv = [
+            [m[1][1] / det, -m[0][1] / det],
+            [-m[1][0] / det, m[0][0] / det],
+        ];
+        let gm = |r: usize, c: usize| a[r][0] * inv[0][c] + a[r][1] * inv[1][c];
+        let div = gm(0, 0) + gm(1, 1);
+        let shear = (gm(0, 0) - gm(1, 1)).hypot(gm(0, 1) + gm(1, 0));
+        let [d, s] = g.deformation.as_ref().unwrap();
+        let (mut worst_d, mut worst_s, mut n) = (0.0f64, 0.0f64, 0);
+        for (k, (dv, sv)) in d.iter().zip(s).enumerate() {
+            let (x, y) = (
+                g.grid.x0 + (k % g.grid.nx) as f64 * g.grid.dx,
+                g.grid.y0 + (k / g.grid.nx) as f64 * g.grid.dx,
+            );
+            if x.abs().max(y.abs()) < 1000e3 {
+                worst_d = worst_d.max((dv - div).abs() / div.abs());
+                worst_s = worst_s.max((sv - shear).abs() / shear);
+                n += 1;
+            }
+        }
+        assert!(n > 5000, "{n} interior nodes");
+        eprintln!("worst relative error: divergence {worst_d:.2e}, shear {worst_s:.2e}");
+        assert!(
+            worst_d < 1e-3 && worst_s < 1e-3,
+            "divergence {worst_d}, shear {worst_s}"
+        );
+        // a missing neighbour node gives no value, not a one-sided guess
+        let mut u = vec![1.0; 9];
+        u[1] = f64::NAN;
+        let [d, s] = deformation(&aligned_grid((0.0, 2.0, 0.0, 2.0), 1.0), &u, &[0.0; 9]);
+        assert!(d[4].is_nan() && s[4].is_nan());
     }
 }

@@ -170,6 +170,8 @@ pub struct ModelDay {
     pub area: Vec<f64>,
     /// Mean thickness at mid-day, m.
     pub h: Vec<f64>,
+    /// Compactness at mid-day.
+    pub a: Vec<f64>,
 }
 
 /// Model days keyed by their 00 UTC start: every snapshot at 00 UTC with one a day later.
@@ -198,12 +200,13 @@ pub fn model_days(t: &Trajectories) -> BTreeMap<NaiveDateTime, ModelDay> {
                 continue;
             }
             let m = km.map(|k| t.at(r, k)).filter(|&m| t.x[m].is_finite());
-            let (xy, area, h) = match m {
-                Some(m) => ([t.x[m], t.y[m]], t.area[m], t.h[m]),
+            let (xy, area, h, conc) = match m {
+                Some(m) => ([t.x[m], t.y[m]], t.area[m], t.h[m], t.a[m]),
                 None => (
                     [(t.x[a] + t.x[b]) / 2.0, (t.y[a] + t.y[b]) / 2.0],
                     (t.area[a] + t.area[b]) / 2.0,
                     (t.h[a] + t.h[b]) / 2.0,
+                    (t.a[a] + t.a[b]) / 2.0,
                 ),
             };
             day.xy.push(xy);
@@ -211,6 +214,7 @@ pub fn model_days(t: &Trajectories) -> BTreeMap<NaiveDateTime, ModelDay> {
                 .push([(t.x[b] - t.x[a]) / DAY_S, (t.y[b] - t.y[a]) / DAY_S]);
             day.area.push(area);
             day.h.push(h);
+            day.a.push(conc);
         }
         out.insert(when, day);
     }
@@ -689,7 +693,9 @@ pub fn validate_dir_with(
         let buoy_days: Vec<BuoyDay> = matched.iter().map(|m| m.buoy.clone()).collect();
         let mut c = BuoyCounts::default();
         let m = match_days(&buoy_days, &model_days(&ua), opts, &mut c);
-        if m.len() < buoy_days.len() {
+        // the same cells and days give the same buoy-days, give or take one at the edge of
+        // the pack; anything else is another run
+        if 10 * m.len() < 9 * buoy_days.len() {
             bail!(
                 "the unassimilated run {} matches {} of the run's {} buoy-days: it is not a companion of the same cells and days",
                 d.display(),
@@ -904,6 +910,7 @@ mod tests {
                 day.vel.push([0.1, -0.05]);
                 day.area.push(1e10);
                 day.h.push(2.0);
+                day.a.push(1.0);
             }
         }
         let k = Gaussian::new(KernelKind::Gaussian, 100e3);
