@@ -83,10 +83,13 @@ pub struct AssimilateConfig {
     /// Length scale of the SPH weights exp(−r²/L²) that spread an observation to cells, m
     /// **[DEC]** 100 km.
     pub length_scale_m: f64,
-    /// Relaxation time of the velocity nudging, s **[DEC]** 1 day.
+    /// Relaxation time of the velocity nudging, s **[DEC]** 1 h: the water drag relaxes a
+    /// cell's velocity in about 0.5–2 h, so a nudge much slower than that barely moves it
+    /// (1 day changed the January RMSD at withheld buoys by < 1 %).
     pub timescale_s: f64,
-    /// Position mode: the track misfit is removed over this window, s **[DEC]** 1 day (at
-    /// least `time.full_step_s`: the misfit is measured once per full step).
+    /// Position mode: the track misfit is removed over this window, s **[DEC]** 12 h, one full
+    /// step, so each step's misfit is removed in the next (at least `time.full_step_s`: the
+    /// misfit is measured once per full step, and a shorter window over-corrects).
     pub window_s: f64,
     /// An observation whose latest fix is older than this (at the model time) is not used, s.
     pub max_age_s: f64,
@@ -110,8 +113,8 @@ impl Default for AssimilateConfig {
             mode: AssimilateMode::None,
             buoys: "builtin:iabp-2024h1".into(),
             length_scale_m: 100e3,
-            timescale_s: 86400.0,
-            window_s: 86400.0,
+            timescale_s: 3600.0,
+            window_s: 43200.0,
             max_age_s: 86400.0,
             max_interval_s: 86400.0,
             max_speed_ms: 1.0,

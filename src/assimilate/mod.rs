@@ -23,7 +23,7 @@
 //! **Position mode** (the "integral measure of displacement"). At its first usable fix a buoy
 //! is tied to the nearest cell. The misfit of the tie, e = (p_b(t) − p_b(t₀)) − (X(t) − X(t₀)),
 //! the buoy's displacement since the tie minus the cell's, is removed over the window N =
-//! `window_s`: a drift e/N is added to dx/dt of the tied cell and, with the weights around the
+//! `window_s`: a drift e/N (capped at `max_speed_ms`) is added to dx/dt of the tied cell and, with the weights around the
 //! tied cell, of its neighbours (Σ w e/N / max(Σ w, 1) where ties overlap). The correction is
 //! kinematic: the cells' momentum is untouched, the tracks move. A tie whose cell is merged or
 //! exported, or whose buoy stops reporting, is dropped; the buoy is tied afresh at its next
@@ -210,12 +210,15 @@ pub struct Observations {
 impl Observations {
     /// The tracks of the buoys `keep` accepts, without stationary or on-land fixes, in the
     /// plane of `proj`, with times relative to `start`. Fixes with a repeated time keep the
-    /// first.
+    /// first. A fix that would make the buoy faster than `lim.max_speed_ms` since its last kept
+    /// fix (less than `lim.max_interval_s` before) is a bad fix and dropped: the decision uses
+    /// earlier fixes only.
     pub fn new(
         records: &[BuoyRecord],
         proj: &Projection,
         start: NaiveDateTime,
         keep: impl Fn(&str) -> bool,
+        lim: &ObsLimits,
     ) -> Observations {
         let mut by_id: std::collections::BTreeMap<&str, Vec<&BuoyRecord>> = Default::default();
         for r in records {
@@ -228,17 +231,20 @@ impl Observations {
             .map(|(id, mut recs)| {
                 recs.sort_by_key(|r| r.time);
                 recs.dedup_by_key(|r| r.time);
-                let t = recs
-                    .iter()
-                    .map(|r| (r.time - start).num_milliseconds() as f64 / 1e3)
-                    .collect();
-                let xy = recs
-                    .iter()
-                    .map(|r| {
-                        let (x, y) = proj.to_xy(r.lat, r.lon);
-                        [x, y]
-                    })
-                    .collect();
+                let (mut t, mut xy): (Vec<f64>, Vec<[f64; 2]>) = (vec![], vec![]);
+                for r in recs {
+                    let s = (r.time - start).num_milliseconds() as f64 / 1e3;
+                    let (x, y) = proj.to_xy(r.lat, r.lon);
+                    if let (Some(&s0), Some(p0)) = (t.last(), xy.last()) {
+                        let dt: f64 = s - s0;
+                        let speed = (x - p0[0]).hypot(y - p0[1]) / dt;
+                        if dt <= lim.max_interval_s && speed > lim.max_speed_ms {
+                            continue;
+                        }
+                    }
+                    t.push(s);
+                    xy.push([x, y]);
+                }
                 Track {
                     id: id.to_string(),
                     t,
@@ -445,7 +451,13 @@ impl Assimilation {
         let a = &cfg.assimilate;
         let split = Split::for_config(a, records);
         let proj = Projection::from_config(cfg);
-        let obs = Observations::new(records, &proj, cfg.start(), |id| !split.is_withheld(id));
+        let obs = Observations::new(
+            records,
+            &proj,
+            cfg.start(),
+            |id| !split.is_withheld(id),
+            &ObsLimits::of(a),
+        );
         Assimilation {
             cfg: a.clone(),
             obs,
@@ -540,8 +552,10 @@ impl Assimilation {
             ];
             self.stats.observations += 1;
             self.stats.misfit_sum_m += e[0].hypot(e[1]);
+            // the correction e/N, no faster than a believable buoy
             let w = self.cfg.window_s;
-            sources.push((xi, [e[0] / w, e[1] / w]));
+            let k = (lim.max_speed_ms * w / e[0].hypot(e[1])).min(1.0);
+            sources.push((xi, [k * e[0] / w, k * e[1] / w]));
             self.ties.push(tie);
         }
         sources
@@ -645,7 +659,7 @@ mod tests {
             rec("a", 12, 85.1, 0.0),
             rec("a", 24, 85.2, 0.0),
         ];
-        let obs = Observations::new(&past, &proj, start(), |_| true);
+        let obs = Observations::new(&past, &proj, start(), |_| true, &limits());
         let t = 24.0 * 3600.0;
         let at = obs.velocities_at(t, &limits());
         assert_eq!(at.len(), 1);
@@ -653,20 +667,30 @@ mod tests {
         // one second before the fix, the observation is the previous interval's
         let before = obs.velocities_at(t - 1.0, &limits());
         assert_eq!(before[0].t_fix, 12.0 * 3600.0);
-        // poisoned future fixes (a jump of 1000 km, a fix one second after t) change nothing
+        // plausible future fixes (a minute after t, and 12 h later) change nothing at t
         let mut future = past.clone();
-        future.push(rec("a", 36, 75.0, 90.0));
-        let mut almost = rec("a", 24, 70.0, 0.0);
-        almost.time += chrono::Duration::seconds(1);
+        let mut almost = rec("a", 24, 85.2, 0.0001);
+        almost.time += chrono::Duration::seconds(60);
         future.push(almost);
-        let with_future = Observations::new(&future, &proj, start(), |_| true);
+        future.push(rec("a", 36, 85.25, 2.0));
+        let with_future = Observations::new(&future, &proj, start(), |_| true, &limits());
+        assert_eq!(
+            with_future.tracks[0].t.len(),
+            5,
+            "the future fixes are good fixes"
+        );
         assert_eq!(with_future.velocities_at(t, &limits()), at);
         assert_eq!(
             with_future.position_at(0, t, &limits()),
             obs.position_at(0, t, &limits())
         );
-        // and the future fixes are there: a second later they are used
-        assert_ne!(with_future.velocities_at(t + 1.0, &limits()), at);
+        // and they are there: a minute later the first is used
+        assert_ne!(with_future.velocities_at(t + 60.0, &limits()), at);
+        // a jump of 1000 km is a bad fix, dropped
+        let mut bad = past.clone();
+        bad.push(rec("a", 36, 75.0, 90.0));
+        let o = Observations::new(&bad, &proj, start(), |_| true, &limits());
+        assert_eq!(o.tracks[0].t.len(), 3);
         // before the second fix there is no velocity, and an old fix is not used
         assert!(obs.velocities_at(6.0 * 3600.0, &limits()).is_empty());
         assert!(obs.velocities_at(t + 86_401.0, &limits()).is_empty());
@@ -685,6 +709,7 @@ mod tests {
             &proj,
             start(),
             |_| true,
+            &limits(),
         );
         let t = 18.0 * 3600.0;
         let o = obs.velocities_at(t, &limits())[0];
