@@ -265,3 +265,48 @@ fn a_run_never_uses_a_later_fix_nor_a_withheld_buoy() {
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// A position-mode run restarted from a checkpoint at day 1.5 (ties and counts included) ends
+/// bit for bit where the straight run ends; the nudging term is in the cell diagnostics.
+#[test]
+fn an_assimilated_run_restarts_bit_for_bit_and_reports_its_nudge() {
+    let dir = std::env::temp_dir().join(format!("sphice-assim-ck-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let (_, truth, _) = run(twin_config(false, &[]), 4);
+    let f = write_buoys(&dir, "truth.csv", &truth);
+    let cfg = twin_config(true, &assimilating(&f, "position", &[]));
+    let straight = states(cfg.clone());
+    let mut first = Simulation::new(cfg).unwrap();
+    first
+        .run_with(&mut [], &mut |s| Ok(s.t >= 1.5 * 86400.0 - 1.0))
+        .unwrap();
+    assert_eq!(first.t, 1.5 * 86400.0);
+    let ties = first.assimilation.as_ref().unwrap().ties.len();
+    assert!(ties >= 30, "{ties} ties");
+    let ck = first.checkpoint(256, 0.0).unwrap();
+    let path = dir.join("ck.bin");
+    ck.write(&path).unwrap();
+    let mut second = Simulation::from_checkpoint(
+        &sphice::simulation::checkpoint::Checkpoint::read(&path).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(
+        second.assimilation.as_ref().unwrap().ties,
+        first.assimilation.as_ref().unwrap().ties
+    );
+    let mut s = States(vec![]);
+    second.run(&mut [&mut s]).unwrap();
+    assert_eq!(s.0.last(), straight.last());
+    assert_eq!(second.assimilation.as_ref().unwrap().stats, {
+        let mut full = Simulation::new(second.cfg.clone()).unwrap();
+        full.run(&mut []).unwrap();
+        full.assimilation.unwrap().stats
+    });
+    // the diagnostics name the assimilation's terms
+    let report = second.cell_report(second.t, 0);
+    assert!(
+        report.contains("nudging") && report.contains("drift correction"),
+        "{report}"
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
