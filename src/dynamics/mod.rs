@@ -151,6 +151,9 @@ pub struct Dynamics {
     /// The coastal points' stencil factors (they do not move); `None` when any is out of
     /// range (then no generator gets factors).
     coast_stencil: Option<Vec<[f64; 2]>>,
+    /// exp(c d²) of the kernel when the SPH advecting velocity uses the same kernel: its
+    /// weights then come out of the stress stencil's loop ([`Gaussian::centre_factor`]).
+    fused_advect: Option<f64>,
 }
 
 /// The stress stencil's [`Gaussian::stencil_factor`]s of x and y at every point, or `None`
@@ -324,6 +327,10 @@ impl Dynamics {
             &basin.coast_x,
             &basin.coast_y,
         );
+        let advect_kernel =
+            Gaussian::new(cfg.sph.kernel, cfg.sph.advect_length_m.expect("resolved"));
+        let fused_advect = (params.advect == AdvectKind::Sph && advect_kernel == kernel)
+            .then(|| kernel.centre_factor(params.stress_offset));
         let mut coast_prev = vec![u32::MAX; basin.n_coast()];
         let mut longest: f64 = 0.0;
         for (i, &n) in basin.coast_next.iter().enumerate() {
@@ -345,10 +352,7 @@ impl Dynamics {
             thermo,
             basin,
             projection: Projection::from_config(cfg),
-            advect_kernel: Gaussian::new(
-                cfg.sph.kernel,
-                cfg.sph.advect_length_m.expect("resolved"),
-            ),
+            advect_kernel,
             advect_coast: cfg.sph.advect_coast,
             divergence_update: cfg.thermo.divergence_update,
             coriolis: CoriolisTable::new(Projection::from_config(cfg)),
@@ -356,6 +360,7 @@ impl Dynamics {
             coast_prev,
             coast_half_segment: 0.5 * longest,
             coast_stencil,
+            fused_advect,
         }
     }
 
@@ -530,9 +535,20 @@ impl Dynamics {
             f: self.f_at(xi, yi),
             ..Default::default()
         };
-        out.advect = match p.advect {
-            AdvectKind::Own => [ui, vi],
-            AdvectKind::Sph => {
+        let mut fused = None;
+        if self.rheology.has_stress() {
+            let d = p.stress_offset;
+            let ([e, w, n, s], adv) = self.stresses(xi, yi, ui, vi, nb, pts);
+            out.stress_div = [
+                (e.xx - w.xx + n.xy - s.xy) / (2.0 * d),
+                (e.xy - w.xy + n.yy - s.yy) / (2.0 * d),
+            ];
+            fused = adv;
+        }
+        out.advect = match (p.advect, fused) {
+            (AdvectKind::Own, _) => [ui, vi],
+            (AdvectKind::Sph, Some([su, sv, sw])) => [su / sw, sv / sw],
+            (AdvectKind::Sph, None) => {
                 let (mut su, mut sv, mut sw) = (0.0, 0.0, 0.0);
                 let ka = &self.advect_kernel;
                 for &kk in nb {
@@ -549,14 +565,6 @@ impl Dynamics {
                 [su / sw, sv / sw]
             }
         };
-        if self.rheology.has_stress() {
-            let d = p.stress_offset;
-            let [e, w, n, s] = self.stresses(xi, yi, ui, vi, nb, pts);
-            out.stress_div = [
-                (e.xx - w.xx + n.xy - s.xy) / (2.0 * d),
-                (e.xy - w.xy + n.yy - s.yy) / (2.0 * d),
-            ];
-        }
         out.air = air_stress(p, self.wind.at(t, xi, yi));
         out.water = water_stress(p, self.ocean.at(t, xi, yi), [ui, vi]);
         if near_coast {
@@ -568,7 +576,8 @@ impl Dynamics {
     /// Stresses at the four stress points E, W, N, S of a cell at (xi, yi) with velocity
     /// (ui, vi) and neighbour list `nb` (SPEC §4.1): h, A interpolated with coastal points
     /// included, strain rates by §2.3. One pass over the neighbours serves all four points
-    /// ([`Kernel::w_grad_cross`]).
+    /// ([`Kernel::w_grad_cross`]). With factored stencils and a fused advecting kernel, the
+    /// same pass also returns the sums Σ aW u, Σ aW v, Σ aW of û.
     fn stresses(
         &self,
         xi: f64,
@@ -577,7 +586,7 @@ impl Dynamics {
         vi: f64,
         nb: &[u32],
         pts: &Points,
-    ) -> [Stress; 4] {
+    ) -> ([Stress; 4], Option<[f64; 3]>) {
         let d = self.params.stress_offset;
         let offsets = [[d, 0.0], [-d, 0.0], [0.0, d], [0.0, -d]];
         let mut sums = [StressPointSums::default(); 4];
@@ -592,14 +601,26 @@ impl Dynamics {
             (false, Some(fx), Some(fy)) => Some([1.0 / fx, 1.0 / fy]),
             _ => None,
         };
+        let centre = self.fused_advect.filter(|_| inv.is_some());
+        let mut adv = [0.0; 3];
         for &kk in nb {
             let kk = kk as usize;
             let (dx, dy) = (xi - pts.x[kk], yi - pts.y[kk]);
             let wg = match inv {
                 Some([ix, iy]) => {
                     let f = pts.stencil[kk];
-                    self.kernel
-                        .w_grad_cross_factored(dx, dy, d, f[0] * ix, f[1] * iy)
+                    let (wg, base) =
+                        self.kernel
+                            .w_grad_cross_factored_base(dx, dy, d, f[0] * ix, f[1] * iy);
+                    if let Some(c) = centre
+                        && (self.advect_coast || kk < pts.n_cells)
+                    {
+                        let wa = pts.area[kk] * base * c;
+                        adv[0] += wa * pts.u[kk];
+                        adv[1] += wa * pts.v[kk];
+                        adv[2] += wa;
+                    }
+                    wg
                 }
                 None => self.kernel.w_grad_cross(dx, dy, d),
             };
@@ -616,7 +637,10 @@ impl Dynamics {
                 );
             }
         }
-        sums.map(|s| s.stress(&self.params, self.rheology.as_ref(), ui, vi))
+        (
+            sums.map(|s| s.stress(&self.params, self.rheology.as_ref(), ui, vi)),
+            centre.map(|_| adv),
+        )
     }
 
     /// Divergence D = ⟨∂u/∂x⟩ + ⟨∂v/∂y⟩ at cell `i` (eq 5, f_ref = the cell's own velocity).
@@ -873,6 +897,38 @@ mod tests {
         let (cx, cy) = (d.basin.coast_x[k], d.basin.coast_y[k]);
         let f = d.coast_force(cx, cy);
         assert!((f[0].hypot(f[1]) - full).abs() < 1e-9 * full, "{f:?}");
+    }
+
+    /// The advecting velocity û taken from the stress stencil's loop (one exponential per pair
+    /// for both) equals the separate SPH sum to rounding, cells and coastal points included,
+    /// on the Arctic case.
+    #[test]
+    fn fused_advecting_velocity_equals_the_separate_sum() {
+        let cfg = crate::scenario::load("arctic-2024", &[]).unwrap();
+        let mut sim = crate::simulation::Simulation::new(cfg).unwrap();
+        sim.rebuild_neighbours();
+        let mut pts = sim.points();
+        // a varied velocity, so û is not trivial
+        for k in 0..pts.n_cells {
+            pts.u[k] = 0.1 * (0.37 * k as f64).sin();
+            pts.v[k] = 0.08 * (0.11 * k as f64).cos();
+        }
+        let fused = &sim.dynamics;
+        assert!(fused.fused_advect.is_some());
+        let mut worst: f64 = 0.0;
+        let mut sep = crate::simulation::Simulation::new(sim.cfg.clone()).unwrap();
+        sep.dynamics.fused_advect = None;
+        let nl = sim.neighbours();
+        for i in 0..sim.cells.len() {
+            let a = fused.terms(0.0, i, nl.of(i), &pts).advect;
+            let b = sep.dynamics.terms(0.0, i, nl.of(i), &pts).advect;
+            worst = worst.max((a[0] - b[0]).hypot(a[1] - b[1]) / b[0].hypot(b[1]));
+        }
+        assert!(
+            worst > 0.0,
+            "identical to the bit: the fused path did not run"
+        );
+        assert!(worst < 1e-12, "{worst:e}");
     }
 
     /// A uniform field in uniform translation has zero strain rate and a uniform pressure, so

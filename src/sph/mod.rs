@@ -77,15 +77,38 @@ impl Gaussian {
         fx: f64,
         fy: f64,
     ) -> [(f64, f64); 4] {
+        self.w_grad_cross_factored_base(dx, dy, d, fx, fy).0
+    }
+
+    /// [`Gaussian::w_grad_cross_factored`], with the common factor W(r)·exp(−c d²) of the four
+    /// points: times [`Gaussian::centre_factor`] it is the kernel at the pair's own offset, for
+    /// free.
+    #[inline]
+    pub fn w_grad_cross_factored_base(
+        &self,
+        dx: f64,
+        dy: f64,
+        d: f64,
+        fx: f64,
+        fy: f64,
+    ) -> ([(f64, f64); 4], f64) {
         let base = self.norm * (-self.c * (dx * dx + dy * dy + d * d)).exp();
         let g = -2.0 * self.c;
         let w = [base * fx, base / fx, base * fy, base / fy];
-        [
-            (w[0], g * w[0]),
-            (w[1], g * w[1]),
-            (w[2], g * w[2]),
-            (w[3], g * w[3]),
-        ]
+        (
+            [
+                (w[0], g * w[0]),
+                (w[1], g * w[1]),
+                (w[2], g * w[2]),
+                (w[3], g * w[3]),
+            ],
+            base,
+        )
+    }
+
+    /// exp(c d²): W(r) = base · this, for the `base` of [`Gaussian::w_grad_cross_factored_base`].
+    pub fn centre_factor(&self, d: f64) -> f64 {
+        (self.c * d * d).exp()
     }
 }
 
@@ -356,12 +379,15 @@ mod tests {
             let f = |s: f64| k.stencil_factor(d, s).unwrap();
             let (fx, fy) = (f(xk) / f(xi), f(yk) / f(yi));
             let a = k.w_grad_cross(xi - xk, yi - yk, d);
-            let b = k.w_grad_cross_factored(xi - xk, yi - yk, d, fx, fy);
+            let (b, base) = k.w_grad_cross_factored_base(xi - xk, yi - yk, d, fx, fy);
             for (p, q) in a.iter().zip(&b) {
                 worst = worst
                     .max((p.0 / q.0 - 1.0).abs())
                     .max((p.1 / q.1 - 1.0).abs());
             }
+            // the pair's own kernel value from the common factor
+            let r2 = (xi - xk).powi(2) + (yi - yk).powi(2);
+            worst = worst.max((base * k.centre_factor(d) / k.w(r2) - 1.0).abs());
         }
         assert!(worst < 1e-13, "{worst:e}");
         assert!(k.stencil_factor(d, 1e12).is_none());
