@@ -16,7 +16,7 @@ use crate::geo::{Basin, Projection};
 use crate::integrate::OdeSystem;
 use crate::rheology::{Rheology, StrainRate, Stress};
 use crate::sph::{
-    Gaussian, Include, Kernel, NearestPoint, NeighbourLists, Points, apply_correction, gradient,
+    Gaussian, Include, Kernel, NearestPoint, NeighbourLists, Points, apply_correction,
 };
 use crate::thermo::{Thermodynamics, advance_ice};
 
@@ -105,7 +105,9 @@ impl MomentumParams {
 
 /// Air stress τ_a = ρ_a C_g |U_g| R(α) U_g, N/m².
 pub fn air_stress(p: &MomentumParams, ug: [f64; 2]) -> [f64; 2] {
-    let s = p.air_drag * ug[0].hypot(ug[1]);
+    // √(x² + y²), not hypot: the components are O(1–100) m/s, and hypot's overflow guard
+    // cost 5 % of the run
+    let s = p.air_drag * (ug[0] * ug[0] + ug[1] * ug[1]).sqrt();
     let (c, sn) = p.wind_turn;
     [s * (ug[0] * c - ug[1] * sn), s * (ug[0] * sn + ug[1] * c)]
 }
@@ -113,7 +115,7 @@ pub fn air_stress(p: &MomentumParams, ug: [f64; 2]) -> [f64; 2] {
 /// Water stress τ_w = ρ_w C_w |U_w − u| R(β) (U_w − u), N/m².
 pub fn water_stress(p: &MomentumParams, uw: [f64; 2], u: [f64; 2]) -> [f64; 2] {
     let du = [uw[0] - u[0], uw[1] - u[1]];
-    let s = p.water_drag * du[0].hypot(du[1]);
+    let s = p.water_drag * (du[0] * du[0] + du[1] * du[1]).sqrt();
     let (c, sn) = p.water_turn;
     [s * (du[0] * c - du[1] * sn), s * (du[0] * sn + du[1] * c)]
 }
@@ -644,11 +646,20 @@ impl Dynamics {
     }
 
     /// Divergence D = ⟨∂u/∂x⟩ + ⟨∂v/∂y⟩ at cell `i` (eq 5, f_ref = the cell's own velocity).
+    /// One pass over the neighbours serves ∂u/∂x and ∂v/∂y (the same sums as two
+    /// [`crate::sph::gradient`]s, to the bit).
     pub fn divergence(&self, i: usize, nb: &[u32], pts: &Points) -> f64 {
-        let q = [pts.x[i], pts.y[i]];
-        let du = gradient(&self.kernel, q, nb, pts, &pts.u, pts.u[i]);
-        let dv = gradient(&self.kernel, q, nb, pts, &pts.v, pts.v[i]);
-        du[0] + dv[1]
+        let (xi, yi, ui, vi) = (pts.x[i], pts.y[i], pts.u[i], pts.v[i]);
+        let (mut ux, mut vy) = (0.0, 0.0);
+        for &k in nb {
+            let k = k as usize;
+            let dx = xi - pts.x[k];
+            let dy = yi - pts.y[k];
+            let (_, gr) = self.kernel.w_grad(dx * dx + dy * dy);
+            ux += pts.area[k] * (pts.u[k] - ui) * gr * dx;
+            vy += pts.area[k] * (pts.v[k] - vi) * gr * dy;
+        }
+        ux + vy
     }
 
     /// Time derivative of (x, y, u, v) of cell `i` of thickness `h`; `near_coast = false`
