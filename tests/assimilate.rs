@@ -50,20 +50,12 @@ impl Callback for Sampler {
         for i in 0..c.len() {
             if c.id[i].is_multiple_of(self.every) {
                 let (lat, lon) = sim.dynamics.projection.to_latlon(c.x[i], c.y[i]);
-                self.records.push(BuoyRecord {
-                    id: format!("twin{:04}", c.id[i]),
-                    time: when,
+                self.records.push(BuoyRecord::fix(
+                    &format!("twin{:04}", c.id[i]),
+                    when,
                     lat,
                     lon,
-                    bp: None,
-                    ibp: 1013.0,
-                    iwind_e: None,
-                    iwind_n: None,
-                    ita_2m: None,
-                    iice_c: None,
-                    stationary: false,
-                    on_land: false,
-                });
+                ));
             }
         }
         Ok(())

@@ -597,20 +597,7 @@ mod tests {
             .unwrap()
             .and_hms_opt(0, 0, 0)
             .unwrap();
-        BuoyRecord {
-            id: id.into(),
-            time: t0 + chrono::Duration::hours(hours),
-            lat,
-            lon,
-            bp: None,
-            ibp: 1013.0,
-            iwind_e: None,
-            iwind_n: None,
-            ita_2m: None,
-            iice_c: None,
-            stationary: false,
-            on_land: false,
-        }
+        BuoyRecord::fix(id, t0 + chrono::Duration::hours(hours), lat, lon)
     }
 
     fn start() -> NaiveDateTime {

@@ -152,6 +152,15 @@ pub fn parse_length(s: &str) -> Result<f64> {
     Ok(v * scale)
 }
 
+/// A run directory's configuration, basin and trajectories.
+fn open_run(dir: &Path) -> Result<(Config, Basin, Trajectories)> {
+    let cfg = Config::load(&dir.join("config.toml"), &[])
+        .with_context(|| format!("{} is not a run directory", dir.display()))?;
+    let basin = crate::scenario::basin(&cfg)?;
+    let traj = Trajectories::read(&dir.join("trajectories.nc"))?;
+    Ok((cfg, basin, traj))
+}
+
 /// Grid the run in `dir` and write `out` (default `dir/grid.nc`); returns the fields.
 pub fn grid_dir(
     dir: &Path,
@@ -160,10 +169,7 @@ pub fn grid_dir(
     every: usize,
     out: Option<&Path>,
 ) -> Result<GridFields> {
-    let cfg = Config::load(&dir.join("config.toml"), &[])
-        .with_context(|| format!("{} is not a run directory", dir.display()))?;
-    let basin = crate::scenario::basin(&cfg)?;
-    let traj = Trajectories::read(&dir.join("trajectories.nc"))?;
+    let (cfg, basin, traj) = open_run(dir)?;
     let times: Vec<usize> = (0..traj.times_s.len()).step_by(every.max(1)).collect();
     let g = grid_run(&cfg, &basin, &traj, spacing, length, &times)?;
     let proj = Projection::from_config(&cfg);
@@ -408,10 +414,7 @@ pub fn grid_daily_dir(
     length: Option<f64>,
     out: Option<&Path>,
 ) -> Result<GridFields> {
-    let cfg = Config::load(&dir.join("config.toml"), &[])
-        .with_context(|| format!("{} is not a run directory", dir.display()))?;
-    let basin = crate::scenario::basin(&cfg)?;
-    let traj = Trajectories::read(&dir.join("trajectories.nc"))?;
+    let (cfg, basin, traj) = open_run(dir)?;
     let g = grid_daily(&cfg, &basin, &traj, spacing, length)?;
     let proj = Projection::from_config(&cfg);
     let path = out.map_or_else(|| dir.join("grid_daily.nc"), Path::to_path_buf);
@@ -680,23 +683,11 @@ mod tests {
                 u0[1] + a[1][0] * p[0] + a[1][1] * p[1],
             ]
         };
-        let mut t = Trajectories {
-            start: chrono::NaiveDate::from_ymd_opt(2024, 1, 1)
-                .unwrap()
-                .and_hms_opt(0, 0, 0)
-                .unwrap(),
-            times_s: vec![0.0, half, 2.0 * half],
-            ids: vec![],
-            x: vec![],
-            y: vec![],
-            u: vec![],
-            v: vec![],
-            h: vec![],
-            a: vec![],
-            area: vec![],
-            regions: vec![],
-            origin_fraction: vec![],
-        };
+        let start = chrono::NaiveDate::from_ymd_opt(2024, 1, 1)
+            .unwrap()
+            .and_hms_opt(0, 0, 0)
+            .unwrap();
+        let mut t = Trajectories::empty(start, vec![0.0, half, 2.0 * half]);
         for i in -20..=20 {
             for j in -20..=20 {
                 let p0 = [i as f64 * 100e3, j as f64 * 100e3];

@@ -328,6 +328,27 @@ pub struct BuoyRecord {
     pub on_land: bool,
 }
 
+impl BuoyRecord {
+    /// A bare position fix: no pressure (standard 1013 hPa reanalysis), wind, temperature or
+    /// concentration, and no flags (synthetic buoys, tests).
+    pub fn fix(id: &str, time: NaiveDateTime, lat: f64, lon: f64) -> BuoyRecord {
+        BuoyRecord {
+            id: id.into(),
+            time,
+            lat,
+            lon,
+            bp: None,
+            ibp: 1013.0,
+            iwind_e: None,
+            iwind_n: None,
+            ita_2m: None,
+            iice_c: None,
+            stationary: false,
+            on_land: false,
+        }
+    }
+}
+
 /// Summary of [`prep_iabp`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct PrepSummary {

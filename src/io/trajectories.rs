@@ -604,6 +604,24 @@ pub struct Trajectories {
 }
 
 impl Trajectories {
+    /// No cells yet, at the given times (s since `start`).
+    pub fn empty(start: chrono::NaiveDateTime, times_s: Vec<f64>) -> Trajectories {
+        Trajectories {
+            start,
+            times_s,
+            ids: vec![],
+            x: vec![],
+            y: vec![],
+            u: vec![],
+            v: vec![],
+            h: vec![],
+            a: vec![],
+            area: vec![],
+            regions: vec![],
+            origin_fraction: vec![],
+        }
+    }
+
     /// Read `trajectories.nc` as written by [`TrajectoryWriter`].
     pub fn read(path: &Path) -> Result<Trajectories> {
         let here = path.display();

@@ -727,20 +727,7 @@ mod tests {
     use crate::geo::Ellipsoid;
 
     fn rec(id: &str, t: NaiveDateTime, lat: f64, lon: f64) -> BuoyRecord {
-        BuoyRecord {
-            id: id.into(),
-            time: t,
-            lat,
-            lon,
-            bp: None,
-            ibp: 1013.0,
-            iwind_e: None,
-            iwind_n: None,
-            ita_2m: None,
-            iice_c: None,
-            stationary: false,
-            on_land: false,
-        }
+        BuoyRecord::fix(id, t, lat, lon)
     }
 
     fn day(d: u32, h: u32) -> NaiveDateTime {
@@ -819,20 +806,7 @@ mod tests {
             o
         };
         let times_s: Vec<f64> = (0..=2 * n_days).map(|k| k as f64 * DAY_S / 2.0).collect();
-        let mut t = Trajectories {
-            start: day(1, 0),
-            times_s: times_s.clone(),
-            ids: vec![],
-            x: vec![],
-            y: vec![],
-            u: vec![],
-            v: vec![],
-            h: vec![],
-            a: vec![],
-            area: vec![],
-            regions: vec![],
-            origin_fraction: vec![],
-        };
+        let mut t = Trajectories::empty(day(1, 0), times_s.clone());
         for i in -8..=8 {
             for j in -8..=8 {
                 t.ids.push(t.ids.len() as u64);
