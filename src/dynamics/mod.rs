@@ -613,7 +613,7 @@ impl Dynamics {
                     let f = pts.stencil[kk];
                     let (wg, base) =
                         self.kernel
-                            .w_grad_cross_factored_base(dx, dy, d, f[0] * ix, f[1] * iy);
+                            .w_grad_cross_factored(dx, dy, d, f[0] * ix, f[1] * iy);
                     if let Some(c) = centre
                         && (self.advect_coast || kk < pts.n_cells)
                     {

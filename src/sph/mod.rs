@@ -67,24 +67,11 @@ impl Gaussian {
     }
 
     /// [`Kernel::w_grad_cross`] with fx = exp(−2c d dx) and fy = exp(−2c d dy) given (from
-    /// [`Gaussian::stencil_factor`]s): the same values to a few ulp.
+    /// [`Gaussian::stencil_factor`]s): the same values to a few ulp. Also returns the common
+    /// factor W(r)·exp(−c d²) of the four points: times [`Gaussian::centre_factor`] it is the
+    /// kernel at the pair's own offset, for free.
     #[inline]
     pub fn w_grad_cross_factored(
-        &self,
-        dx: f64,
-        dy: f64,
-        d: f64,
-        fx: f64,
-        fy: f64,
-    ) -> [(f64, f64); 4] {
-        self.w_grad_cross_factored_base(dx, dy, d, fx, fy).0
-    }
-
-    /// [`Gaussian::w_grad_cross_factored`], with the common factor W(r)·exp(−c d²) of the four
-    /// points: times [`Gaussian::centre_factor`] it is the kernel at the pair's own offset, for
-    /// free.
-    #[inline]
-    pub fn w_grad_cross_factored_base(
         &self,
         dx: f64,
         dy: f64,
@@ -106,7 +93,7 @@ impl Gaussian {
         )
     }
 
-    /// exp(c d²): W(r) = base · this, for the `base` of [`Gaussian::w_grad_cross_factored_base`].
+    /// exp(c d²): W(r) = base · this, for the `base` of [`Gaussian::w_grad_cross_factored`].
     pub fn centre_factor(&self, d: f64) -> f64 {
         (self.c * d * d).exp()
     }
@@ -379,7 +366,7 @@ mod tests {
             let f = |s: f64| k.stencil_factor(d, s).unwrap();
             let (fx, fy) = (f(xk) / f(xi), f(yk) / f(yi));
             let a = k.w_grad_cross(xi - xk, yi - yk, d);
-            let (b, base) = k.w_grad_cross_factored_base(xi - xk, yi - yk, d, fx, fy);
+            let (b, base) = k.w_grad_cross_factored(xi - xk, yi - yk, d, fx, fy);
             for (p, q) in a.iter().zip(&b) {
                 worst = worst
                     .max((p.0 / q.0 - 1.0).abs())
