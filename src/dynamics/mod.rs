@@ -786,6 +786,12 @@ impl OdeSystem for CellSystem<'_> {
         self.dynamics.points(self.cells, y, &mut pts);
         let dynamics = self.dynamics;
         let nl = self.neighbours;
+        // the cells move with u plus the assimilation's drift correction: continuity (the
+        // divergence of h, A and area) follows the whole motion
+        for (i, n) in self.nudge.iter().enumerate() {
+            pts.u[i] += n.drift[0];
+            pts.v[i] += n.drift[1];
+        }
         let div: Vec<f64> = (0..self.cells.len())
             .into_par_iter()
             .map(|i| dynamics.divergence(i, nl.of(i), &pts))
@@ -940,6 +946,53 @@ mod tests {
             "identical to the bit: the fused path did not run"
         );
         assert!(worst < 1e-12, "{worst:e}");
+    }
+
+    /// The regression of the first Jan–Jun position-mode runs (issue 11): the assimilation's
+    /// drift moved cells without their areas following, so near Fram Strait a cell's area grew
+    /// to 150 000 km² (the unassimilated run's largest is 22 600) and the watchdog stopped the
+    /// run at 2.3 m/s. A cell moved by a drift correction must change its area, h and A exactly
+    /// as one moved by the same velocity.
+    #[test]
+    fn regression_a_drift_correction_deforms_the_cells_like_a_velocity() {
+        let mut cfg = Config::from_toml_str("", &[]).unwrap();
+        cfg.grid.nx = 12;
+        cfg.grid.ny = 12;
+        cfg.ice = IceInit::Uniform { h_m: 2.0, a: 0.9 };
+        cfg.wind = VectorFieldConfig::Zero;
+        let init = crate::scenario::build(&cfg).unwrap();
+        let field = |x: f64, y: f64| [2e-7 * x - 1e-7 * y, 0.5e-7 * x + 1e-7 * y];
+        let step = |as_velocity: bool| {
+            let mut cells = init.cells.clone();
+            let mut nudge = vec![];
+            for i in 0..cells.len() {
+                let w = field(cells.x[i], cells.y[i]);
+                if as_velocity {
+                    (cells.u[i], cells.v[i]) = (w[0], w[1]);
+                    nudge.push(crate::assimilate::Nudge::default());
+                } else {
+                    nudge.push(crate::assimilate::Nudge {
+                        drift: w,
+                        ..Default::default()
+                    });
+                }
+            }
+            let d = dynamics(&cfg);
+            let mut y = vec![];
+            cells.pack(&mut y);
+            let mut pts = Points::default();
+            d.points(&cells, &y, &mut pts);
+            let nl = NeighbourLists::build(&pts.x, &pts.y, pts.n_cells, 20);
+            let mut sources = [0.0; 2];
+            let mut sys = CellSystem::new(&d, &mut cells, &nl, &mut sources);
+            sys.nudge = nudge;
+            sys.accepted(0.0, 3600.0, &y).unwrap();
+            (cells.area.clone(), cells.h.clone(), cells.conc.clone())
+        };
+        let (by_velocity, by_drift) = (step(true), step(false));
+        assert_eq!(by_velocity, by_drift);
+        // and the field does deform them: the interior areas grow
+        assert!(by_drift.0[5 * 12 + 5] > init.cells.area[5 * 12 + 5] * (1.0 + 1e-4));
     }
 
     /// A uniform field in uniform translation has zero strain rate and a uniform pressure, so
