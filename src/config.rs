@@ -458,8 +458,26 @@ pub struct SphConfig {
     pub advect_length_m: Option<f64>,
     /// Include coastal points (u = 0) in û **[DEC]** true.
     pub advect_coast: bool,
-    /// Shepard-normalise the h and A smoothing **[DEC]** true.
-    pub smooth_ice_shepard: bool,
+    /// How h and A are smoothed **[DEC]** Shepard.
+    pub ice_smoothing: IceSmoothing,
+}
+
+/// The smoothing of h and A once per full step (SPEC §3).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum IceSmoothing {
+    /// Shepard-normalised Σ a W f / Σ a W over the cells **[DEC]**. It does not conserve
+    /// volume: where cell area and thickness are correlated its weighted mean leans toward the
+    /// large cells' values, and the ten-year FNOC run gained 2 400–6 700 km³ a year this way.
+    #[default]
+    Shepard,
+    /// The un-normalised sum Σ a W f (the paper's literal eq 2).
+    Literal,
+    /// Pairwise exchange: a_i h_i gains a_i a_j W_ij (h_j − h_i)/max(D_i, D_j) from every
+    /// neighbour j and j loses the same, D = Σ a W over the pair's neighbourhood. Conserves
+    /// Σ a h and Σ a A to rounding, keeps values between their neighbours' (so h ≥ 0 and
+    /// 0 ≤ A ≤ 1), and leaves uniform fields alone.
+    Conserving,
 }
 
 impl Default for SphConfig {
@@ -478,7 +496,7 @@ impl Default for SphConfig {
             advect: AdvectKind::Sph,
             advect_length_m: None,
             advect_coast: true,
-            smooth_ice_shepard: true,
+            ice_smoothing: IceSmoothing::Shepard,
         }
     }
 }

@@ -13,8 +13,8 @@ use rayon::prelude::*;
 use serde_json::json;
 
 use crate::cells::Cells;
-use crate::config::IntegratorKind;
 use crate::config::{Config, format_time};
+use crate::config::{IceSmoothing, IntegratorKind};
 use crate::dynamics::{CellSystem, Dynamics, shepard_at};
 use crate::geo::domain;
 use crate::integrate::rkc::{Rkc, RkcOptions};
@@ -22,7 +22,7 @@ use crate::integrate::{IntegrateError, Integrator, OdeSystem, Rkf45, Rkf45Option
 use crate::io::trajectories::{Snapshot, TrajectoryMeta, TrajectoryWriter};
 use crate::io::{write_atomic, write_json};
 use crate::scenario;
-use crate::sph::{Gaussian, Include, NeighbourLists, Points, interpolate};
+use crate::sph::{Gaussian, Include, Kernel, NeighbourLists, Points, interpolate};
 
 /// Sub-step counts of one full step.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -118,6 +118,56 @@ pub struct Export {
     pub ice_area_m2: f64,
     /// Ice volume Σ a·h, m³.
     pub volume_m3: f64,
+}
+
+/// [`IceSmoothing::Conserving`] of the cells' h and A: every pair (i, j) of cells in either's
+/// neighbour list exchanges a_i a_j W_ij (f_j − f_i)/max(D_i, D_j) of a·f, with D_i = a_i W(0)
+/// + Σ a_j W_ij over the pairs of i. Jacobi: from the fields before smoothing.
+pub fn conserving_smooth(
+    kern: &Gaussian,
+    nl: &NeighbourLists,
+    pts: &Points,
+) -> (Vec<f64>, Vec<f64>) {
+    let n = pts.n_cells;
+    let mut pairs: Vec<(u32, u32)> = (0..n)
+        .flat_map(|i| {
+            nl.of(i).iter().filter_map(move |&j| {
+                let (a, b) = (i as u32, j);
+                ((b as usize) < n && a != b).then(|| (a.min(b), a.max(b)))
+            })
+        })
+        .collect();
+    pairs.sort_unstable();
+    pairs.dedup();
+    let w: Vec<f64> = pairs
+        .iter()
+        .map(|&(i, j)| {
+            let (i, j) = (i as usize, j as usize);
+            let (dx, dy) = (pts.x[i] - pts.x[j], pts.y[i] - pts.y[j]);
+            kern.w(dx * dx + dy * dy)
+        })
+        .collect();
+    let mut d: Vec<f64> = (0..n).map(|i| pts.area[i] * kern.w(0.0)).collect();
+    for (&(i, j), &wij) in pairs.iter().zip(&w) {
+        d[i as usize] += pts.area[j as usize] * wij;
+        d[j as usize] += pts.area[i as usize] * wij;
+    }
+    let mut vol_h: Vec<f64> = (0..n).map(|i| pts.area[i] * pts.h[i]).collect();
+    let mut vol_a: Vec<f64> = (0..n).map(|i| pts.area[i] * pts.conc[i]).collect();
+    for (&(i, j), &wij) in pairs.iter().zip(&w) {
+        let (i, j) = (i as usize, j as usize);
+        let s = pts.area[i] * pts.area[j] * wij / d[i].max(d[j]);
+        let fh = s * (pts.h[j] - pts.h[i]);
+        let fa = s * (pts.conc[j] - pts.conc[i]);
+        vol_h[i] += fh;
+        vol_h[j] -= fh;
+        vol_a[i] += fa;
+        vol_a[j] -= fa;
+    }
+    (
+        (0..n).map(|i| vol_h[i] / pts.area[i]).collect(),
+        (0..n).map(|i| vol_a[i] / pts.area[i]).collect(),
+    )
 }
 
 /// A model run in progress.
@@ -792,7 +842,7 @@ impl Simulation {
         let kern = Gaussian::new(sph.kernel, self.cfg.smoothing_length());
         let nl = &self.neighbours;
         let shepard = sph.shepard;
-        let ice_shepard = sph.smooth_ice_shepard;
+        let rule = sph.ice_smoothing;
         let new: Vec<[f64; 4]> = (0..self.cells.len())
             .into_par_iter()
             .map(|i| {
@@ -802,24 +852,30 @@ impl Simulation {
                     let (s, w) = interpolate(&kern, q, nb, &pts, f, Include::All);
                     if shepard && w > 0.0 { s / w } else { s }
                 };
-                let ice = |f: &[f64]| {
-                    if ice_shepard {
-                        shepard_at(&kern, i, nb, &pts, f, Include::CellsOnly)
-                    } else {
+                let ice = |f: &[f64]| match rule {
+                    IceSmoothing::Shepard => shepard_at(&kern, i, nb, &pts, f, Include::CellsOnly),
+                    IceSmoothing::Literal => {
                         interpolate(&kern, q, nb, &pts, f, Include::CellsOnly).0
                     }
+                    IceSmoothing::Conserving => f[i],
                 };
                 [vel(&pts.u), vel(&pts.v), ice(&pts.h), ice(&pts.conc)]
             })
             .collect();
+        let conserving = (sph.smooth_ice && rule == IceSmoothing::Conserving)
+            .then(|| conserving_smooth(&kern, nl, &pts));
         for (i, s) in new.into_iter().enumerate() {
             if sph.smooth_velocity {
                 self.cells.u[i] = s[0];
                 self.cells.v[i] = s[1];
             }
             if sph.smooth_ice {
-                self.cells.h[i] = s[2];
-                self.cells.conc[i] = s[3].clamp(0.0, 1.0);
+                let (h, a) = match &conserving {
+                    Some((h, a)) => (h[i], a[i]),
+                    None => (s[2], s[3]),
+                };
+                self.cells.h[i] = h;
+                self.cells.conc[i] = a.clamp(0.0, 1.0);
             }
         }
     }
@@ -1561,6 +1617,74 @@ mod tests {
 
     /// The volume budget closes: every full step's change of Σ a·h is its counted terms
     /// (sources, clip, export, melt, creation) to 1e-9, and the totals add up over the run.
+    /// The finding of the ten-year FNOC run (issue 5): Shepard smoothing of h moves volume when
+    /// cell area and thickness are correlated, because its weighted mean leans toward the large
+    /// cells' values. On a lattice whose areas grow as the thickness falls it takes 4 % of
+    /// the volume in one smoothing; the conserving rule keeps Σ a h and
+    /// Σ a A to rounding, keeps every value between its neighbours' extremes, leaves a uniform
+    /// field alone, and still smooths.
+    #[test]
+    fn conserving_ice_smoothing_keeps_volume_where_shepard_makes_it() {
+        let run = |rule: IceSmoothing, uniform: bool| {
+            let mut cfg = crate::scenario::load("free-drift", &[]).unwrap();
+            cfg.sph.ice_smoothing = rule;
+            cfg.sph.smooth_velocity = false;
+            let mut sim = Simulation::new(cfg).unwrap();
+            let c = &mut sim.cells;
+            for i in 0..c.len() {
+                let q = (0.37 * i as f64).sin();
+                if !uniform {
+                    c.h[i] = 2.0 + 1.5 * q;
+                    c.conc[i] = 0.8 + 0.15 * q;
+                    // thin ice in large cells
+                    c.area[i] = 1e10 * (1.0 - 0.4 * q);
+                }
+            }
+            sim.rebuild_neighbours();
+            let before = (sim.cells.clone(), sim.cells.volume(), sim.cells.ice_area());
+            sim.smooth();
+            (before, sim)
+        };
+        let ((_, v0, _), shepard) = run(IceSmoothing::Shepard, false);
+        let gain = shepard.cells.volume() / v0 - 1.0;
+        assert!(
+            gain < -0.01,
+            "Shepard smoothing changed the volume by {gain:e}"
+        );
+        let ((c0, v0, a0), cons) = run(IceSmoothing::Conserving, false);
+        let c = &cons.cells;
+        assert!(
+            (c.volume() / v0 - 1.0).abs() < 1e-12,
+            "{}",
+            c.volume() / v0 - 1.0
+        );
+        assert!((c.ice_area() / a0 - 1.0).abs() < 1e-12);
+        let nl = cons.neighbours();
+        let var = |h: &[f64]| {
+            let m = h.iter().sum::<f64>() / h.len() as f64;
+            h.iter().map(|x| (x - m).powi(2)).sum::<f64>()
+        };
+        assert!(var(&c.h) < 0.5 * var(&c0.h), "it smooths");
+        for i in 0..c.len() {
+            // within the extremes of the cell and everything it exchanges with
+            let near: Vec<usize> = (0..c.len())
+                .filter(|&j| {
+                    j == i || nl.of(i).contains(&(j as u32)) || nl.of(j).contains(&(i as u32))
+                })
+                .collect();
+            let lo = near.iter().map(|&j| c0.h[j]).fold(f64::MAX, f64::min);
+            let hi = near.iter().map(|&j| c0.h[j]).fold(f64::MIN, f64::max);
+            assert!(
+                (lo - 1e-12..=hi + 1e-12).contains(&c.h[i]),
+                "cell {i}: {} not in [{lo}, {hi}]",
+                c.h[i]
+            );
+        }
+        let ((c0, _, _), same) = run(IceSmoothing::Conserving, true);
+        assert_eq!(same.cells.h, c0.h);
+        assert_eq!(same.cells.conc, c0.conc);
+    }
+
     #[test]
     fn the_volume_budget_closes_every_step() {
         let (mut sim, _) = cleared_free_drift("01");
