@@ -97,6 +97,11 @@ pub struct AssimilateConfig {
     pub max_interval_s: f64,
     /// A buoy velocity above this is a bad fix and not used, m/s.
     pub max_speed_ms: f64,
+    /// Position mode: the drift correction fades linearly to zero toward the coast over this
+    /// distance from the nearest coastal point, m **[DEC]** 50 km (2 L_coast). The coast
+    /// holds cells off by a force on their momentum, which a kinematic drift into it would
+    /// overpower (the first Jan–Jun run at L = 300 km pinned a cell 1 km off the coast).
+    pub coast_taper_m: f64,
     /// Fraction of the buoys (by id) withheld from the assimilation, for cross-validation.
     pub withhold_fraction: f64,
     /// Seed of the split by id.
@@ -118,6 +123,7 @@ impl Default for AssimilateConfig {
             max_age_s: 86400.0,
             max_interval_s: 86400.0,
             max_speed_ms: 1.0,
+            coast_taper_m: 50e3,
             withhold_fraction: 0.0,
             seed: 0,
             withheld_ids: None,
@@ -1229,6 +1235,7 @@ impl Config {
         positive("assimilate.max_age_s", a.max_age_s)?;
         positive("assimilate.max_interval_s", a.max_interval_s)?;
         positive("assimilate.max_speed_ms", a.max_speed_ms)?;
+        nonneg("assimilate.coast_taper_m", a.coast_taper_m)?;
         if a.mode == AssimilateMode::Position && a.window_s < self.time.full_step_s {
             bail!(
                 "config key `assimilate.window_s` = {} s is shorter than the full step `time.full_step_s` = {} s: \

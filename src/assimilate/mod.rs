@@ -18,16 +18,20 @@
 //! **Velocity mode** (Newtonian nudging). Each cell relaxes toward the weighted mean of the
 //! observed velocities, ū = Σ w v / Σ w, at the rate min(Σ w, 1)/τ, τ = `timescale_s`:
 //! du/dt += min(Σw, 1)(ū − u)/τ, a force ρ_i h min(Σw, 1)(ū − u)/τ per unit area that the cell
-//! diagnostics report. Where the observations equal the model the term is zero.
+//! diagnostics report. Where the observations equal the model the term is zero; but an
+//! observation is up to one full step old, so in a changing flow it pulls the model toward its
+//! recent past.
 //!
 //! **Position mode** (the "integral measure of displacement"). At its first usable fix a buoy
 //! is tied to the nearest cell. The misfit of the tie, e = (p_b(t) − p_b(t₀)) − (X(t) − X(t₀)),
 //! the buoy's displacement since the tie minus the cell's, is removed over the window N =
-//! `window_s`: a drift e/N (capped at `max_speed_ms`) is added to dx/dt of the tied cell and, with the weights around the
-//! tied cell, of its neighbours (Σ w e/N / max(Σ w, 1) where ties overlap). The correction is
-//! kinematic: the cells' momentum is untouched, the tracks move. A tie whose cell is merged or
-//! exported, or whose buoy stops reporting, is dropped; the buoy is tied afresh at its next
-//! usable fix.
+//! `window_s`: a drift e/N (capped at `max_speed_ms`) is added to dx/dt of the tied cell and,
+//! with the weights around the tied cell, of its neighbours (Σ w e/N / max(Σ w, 1) where ties
+//! overlap). The correction is kinematic: the cells' momentum is untouched, the tracks move, and their areas, h and A
+//! follow the corrected motion; within `coast_taper_m` of the coast the drift fades to zero
+//! (the coast holds cells off through their momentum, which a drift would overpower). A tie
+//! whose cell is merged or exported, or whose buoy stops reporting, is dropped; the buoy is
+//! tied afresh at its next usable fix.
 //!
 //! **Split.** The buoys' ids are ranked by a hash of the id and the seed ([`unit_hash`]); the
 //! round(`withhold_fraction` · n) first are withheld. The run records the withheld ids in its

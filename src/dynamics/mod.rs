@@ -378,6 +378,13 @@ impl Dynamics {
         }
     }
 
+    /// Distance to the nearest coastal point, m (infinite without coastal points).
+    pub fn coast_point_distance(&self, x: f64, y: f64) -> f64 {
+        self.coast_index
+            .nearest(x, y)
+            .map_or(f64::INFINITY, |(_, r2)| r2.sqrt())
+    }
+
     /// Fill `pts` with all generators: the cells at state `y` (x, y, u, v per cell) with their
     /// h, A, area, then the coastal points.
     pub fn points(&self, cells: &Cells, y: &[f64], pts: &mut Points) {

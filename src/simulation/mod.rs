@@ -379,6 +379,18 @@ impl Simulation {
             Some(a) => a.nudges(t0, &self.cells),
             None => vec![],
         };
+        let taper = self.cfg.assimilate.coast_taper_m;
+        if taper > 0.0 {
+            for (i, n) in self.nudge.iter_mut().enumerate() {
+                if n.drift != [0.0, 0.0] {
+                    let d = self
+                        .dynamics
+                        .coast_point_distance(self.cells.x[i], self.cells.y[i]);
+                    let k = (d / taper).min(1.0);
+                    n.drift = [k * n.drift[0], k * n.drift[1]];
+                }
+            }
+        }
         {
             let mut sys = CellSystem::new(
                 &self.dynamics,
