@@ -466,6 +466,10 @@ pub struct SphConfig {
     pub advect_coast: bool,
     /// How h and A are smoothed **[DEC]** Shepard.
     pub ice_smoothing: IceSmoothing,
+    /// The key `ice_smoothing` replaced (true: `shepard`, false: `literal`); read from older
+    /// `config.toml` files and checkpoints, never written.
+    #[serde(skip_serializing)]
+    pub smooth_ice_shepard: Option<bool>,
 }
 
 /// The smoothing of h and A once per full step (SPEC §3).
@@ -503,6 +507,7 @@ impl Default for SphConfig {
             advect_length_m: None,
             advect_coast: true,
             ice_smoothing: IceSmoothing::Shepard,
+            smooth_ice_shepard: None,
         }
     }
 }
@@ -1075,6 +1080,13 @@ impl Config {
 
     /// Fill every optional length from the cell spacing Δx in Table 1's ratios.
     pub fn resolve(&mut self) {
+        if let Some(shepard) = self.sph.smooth_ice_shepard.take() {
+            self.sph.ice_smoothing = if shepard {
+                IceSmoothing::Shepard
+            } else {
+                IceSmoothing::Literal
+            };
+        }
         let dx = self.grid.dx_m;
         let fill = |o: &mut Option<f64>, v: f64| {
             if o.is_none() {
@@ -1576,6 +1588,23 @@ pub fn apply_override(table: &mut toml::Table, spec: &str) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Run directories and checkpoints written before `sph.ice_smoothing` carry the bool it
+    /// replaced: they still load, with the same meaning, and the key is not written again.
+    #[test]
+    fn the_old_smooth_ice_shepard_key_still_loads() {
+        for (old, rule) in [
+            ("true", IceSmoothing::Shepard),
+            ("false", IceSmoothing::Literal),
+        ] {
+            let c = Config::from_toml_str(&format!("[sph]\nsmooth_ice_shepard = {old}\n"), &[])
+                .unwrap();
+            assert_eq!(c.sph.ice_smoothing, rule);
+            let t = c.to_toml().unwrap();
+            assert!(!t.contains("smooth_ice_shepard"), "{t}");
+            assert_eq!(Config::from_toml_str(&t, &[]).unwrap(), c);
+        }
+    }
 
     #[test]
     fn empty_config_has_table1_defaults() {
