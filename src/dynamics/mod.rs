@@ -722,7 +722,7 @@ pub struct CellSystem<'a> {
     /// [`Dynamics::coast_clearance`]. Empty: always evaluate the coastal force.
     pub coast_clear: Vec<[f64; 3]>,
     /// The assimilation's nudge of each cell over the full step (empty: none).
-    pub nudge: Vec<crate::assimilate::Nudge>,
+    pub nudge: &'a [crate::assimilate::Nudge],
 }
 
 impl<'a> CellSystem<'a> {
@@ -742,7 +742,7 @@ impl<'a> CellSystem<'a> {
             scratch: Points::default(),
             volume_sources,
             coast_clear,
-            nudge: vec![],
+            nudge: &[],
         }
     }
 
@@ -770,7 +770,7 @@ impl OdeSystem for CellSystem<'_> {
         let dynamics = self.dynamics;
         let nl = self.neighbours;
         let clear = &self.coast_clear;
-        let nudge = &self.nudge;
+        let nudge = self.nudge;
         dydt.par_chunks_mut(4).enumerate().for_each(|(i, out)| {
             let near = clear.get(i).is_none_or(|&[x0, y0, c]| {
                 let (dx, dy) = (y[4 * i] - x0, y[4 * i + 1] - y0);
@@ -992,7 +992,7 @@ mod tests {
             let nl = NeighbourLists::build(&pts.x, &pts.y, pts.n_cells, 20);
             let mut sources = [0.0; 2];
             let mut sys = CellSystem::new(&d, &mut cells, &nl, &mut sources);
-            sys.nudge = nudge;
+            sys.nudge = &nudge;
             sys.accepted(0.0, 3600.0, &y).unwrap();
             (cells.area.clone(), cells.h.clone(), cells.conc.clone())
         };

@@ -331,7 +331,7 @@ impl Simulation {
             &mut sources,
         );
         if self.nudge.len() == n {
-            sys.nudge = self.nudge.clone();
+            sys.nudge = &self.nudge;
         }
         sys.rhs(self.t, &self.y, dydt);
     }
@@ -398,7 +398,7 @@ impl Simulation {
                 &self.neighbours,
                 &mut sources,
             );
-            sys.nudge = self.nudge.clone();
+            sys.nudge = &self.nudge;
             self.rk
                 .integrate(
                     &mut sys,

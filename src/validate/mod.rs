@@ -472,6 +472,17 @@ pub struct ScoredBuoys {
     pub note: String,
 }
 
+impl ScoredBuoys {
+    /// Every buoy scored, with `note` for the report.
+    pub fn all(note: &str) -> ScoredBuoys {
+        ScoredBuoys {
+            set: "all".into(),
+            note: note.into(),
+            ..Default::default()
+        }
+    }
+}
+
 /// Keep only the records of the buoys `split` withholds; the [`ScoredBuoys`] says what was
 /// kept.
 pub fn withheld_records(
@@ -572,11 +583,7 @@ pub fn validate(
             run_dir: String::new(),
             buoys: String::new(),
             daily,
-            scored_buoys: ScoredBuoys {
-                set: "all".into(),
-                note: "scored on all buoys".into(),
-                ..Default::default()
-            },
+            scored_buoys: ScoredBuoys::all("scored on all buoys"),
         },
         matched,
     ))
@@ -659,23 +666,18 @@ pub fn validate_dir_with(
         None => None,
     };
     let (records, scored) = match split {
-        Some(split) => withheld_records(records, &split),
+        Some(split) => {
+            let (kept, scored) = withheld_records(records, &split);
+            (kept, Some(scored))
+        }
         None if assimilated => (
             records,
-            ScoredBuoys {
-                set: "all".into(),
-                note: "scored on all buoys, which the run assimilated: NOT an independent score (run with --withhold)".into(),
-                ..Default::default()
-            },
+            Some(ScoredBuoys::all(
+                "scored on all buoys, which the run assimilated: NOT an independent score (run with --withhold)",
+            )),
         ),
-        None => (
-            records,
-            ScoredBuoys {
-                set: "all".into(),
-                note: "scored on all buoys".into(),
-                ..Default::default()
-            },
-        ),
+        // validate's own: all buoys
+        None => (records, None),
     };
     let proj = Projection::from_config(&cfg);
     let wind = crate::forcing::from_config(&cfg, &cfg.wind, crate::forcing::Role::Wind)
@@ -709,7 +711,9 @@ pub fn validate_dir_with(
     }
     v.run_dir = dir.display().to_string();
     v.buoys = source;
-    v.scored_buoys = scored;
+    if let Some(scored) = scored {
+        v.scored_buoys = scored;
+    }
     let geo_path = dir.join("domain.geojson");
     let geography = if geo_path.exists() {
         Some(crate::plot::inputs::read_domain_geojson(&geo_path)?)
