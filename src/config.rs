@@ -233,6 +233,9 @@ pub enum IntegratorKind {
     /// Adaptive second-order Runge–Kutta–Chebyshev: many cheap stages, stable far beyond
     /// RKF45's step where the viscous-plastic law is stiff.
     Rkc,
+    /// Adaptive second-order Rosenbrock–W (ROS2) with each cell's water drag and nudging
+    /// linearised and implicit: not held to RKF45's drag-stability limit.
+    Ros2,
 }
 
 impl Default for TimeConfig {

@@ -14,6 +14,7 @@ use crate::forcing::VectorField;
 use crate::geo::projection::CoriolisTable;
 use crate::geo::{Basin, Projection};
 use crate::integrate::OdeSystem;
+use crate::integrate::ros2::Block2;
 use crate::rheology::{Rheology, StrainRate, Stress};
 use crate::sph::{
     Gaussian, Include, Kernel, NearestPoint, NeighbourLists, Points, apply_correction,
@@ -692,6 +693,68 @@ impl Dynamics {
     }
 }
 
+impl Dynamics {
+    /// ∂(du/dt, dv/dt)/∂t of a cell at (x, y) with velocity `u` and thickness `h`: the
+    /// tendency of the wind and water stresses as the forcing fields change in time, by a
+    /// forward difference over 60 s (exact within a piece of the fields' piecewise-linear
+    /// time interpolation).
+    pub fn forcing_tendency(&self, t: f64, x: f64, y: f64, u: [f64; 2], h: f64) -> [f64; 2] {
+        const DT: f64 = 60.0;
+        let p = &self.params;
+        let m = p.rho_ice * h.max(p.h_min);
+        let force = |t: f64| {
+            let a = air_stress(p, self.wind.at(t, x, y));
+            let w = water_stress(p, self.ocean.at(t, x, y), u);
+            [a[0] + w[0], a[1] + w[1]]
+        };
+        let (f0, f1) = (force(t), force(t + DT));
+        [(f1[0] - f0[0]) / (m * DT), (f1[1] - f0[1]) / (m * DT)]
+    }
+
+    /// The stiff, cell-local part of ∂(du/dt, dv/dt)/∂(u, v) of a cell at (x, y) with velocity
+    /// `u` and thickness `h` at time `t`: the linearised water drag,
+    /// `[[∂u̇/∂u, ∂u̇/∂v], [∂v̇/∂u, ∂v̇/∂v]]`. With τ_w = k |Δ| R(β) Δ, Δ = U_w − u,
+    /// ∂τ_w/∂u = −k R(β) (|Δ| I + Δ Δᵀ/|Δ|). Left out, and so explicit in
+    /// [`crate::integrate::ros2`] (which keeps its order with any such approximation): the
+    /// Coriolis term (not stiff, h f < 3 up to 6 h; implicit, ROS2's large γ would damp the
+    /// inertial oscillation) and the stress divergence (its dependence on the cell's own velocity
+    /// runs through the neighbours' sums).
+    pub fn local_velocity_jacobian(
+        &self,
+        t: f64,
+        x: f64,
+        y: f64,
+        u: [f64; 2],
+        h: f64,
+    ) -> [[f64; 2]; 2] {
+        let p = &self.params;
+        let m = p.rho_ice * h.max(p.h_min);
+        let uw = self.ocean.at(t, x, y);
+        let d = [uw[0] - u[0], uw[1] - u[1]];
+        let s = (d[0] * d[0] + d[1] * d[1]).sqrt();
+        let mm = if s > 0.0 {
+            [
+                [s + d[0] * d[0] / s, d[0] * d[1] / s],
+                [d[0] * d[1] / s, s + d[1] * d[1] / s],
+            ]
+        } else {
+            [[0.0; 2]; 2]
+        };
+        let (c, sn) = p.water_turn;
+        let k = -p.water_drag / m;
+        [
+            [
+                k * (c * mm[0][0] - sn * mm[1][0]),
+                k * (c * mm[0][1] - sn * mm[1][1]),
+            ],
+            [
+                k * (sn * mm[0][0] + c * mm[1][0]),
+                k * (sn * mm[0][1] + c * mm[1][1]),
+            ],
+        ]
+    }
+}
+
 /// Shepard-normalised interpolation of a generator field to cell `i`'s position.
 pub fn shepard_at<K: Kernel>(
     kern: &K,
@@ -788,6 +851,33 @@ impl OdeSystem for CellSystem<'_> {
         });
     }
 
+    fn local_jacobian(&self, t: f64, y: &[f64], out: &mut Vec<Block2>) {
+        let (dynamics, cells, nudge) = (self.dynamics, &*self.cells, self.nudge);
+        let blocks = (0..cells.len()).into_par_iter().map(|i| {
+            let s = &y[4 * i..4 * i + 4];
+            let mut j = dynamics.local_velocity_jacobian(t, s[0], s[1], [s[2], s[3]], cells.h[i]);
+            if let Some(n) = nudge.get(i) {
+                j[0][0] -= n.rate;
+                j[1][1] -= n.rate;
+            }
+            Block2 {
+                offset: 4 * i + 2,
+                j,
+            }
+        });
+        out.par_extend(blocks);
+    }
+
+    fn time_derivative(&self, t: f64, y: &[f64], ft: &mut [f64]) -> bool {
+        let (dynamics, cells) = (self.dynamics, &*self.cells);
+        ft.par_chunks_mut(4).enumerate().for_each(|(i, out)| {
+            let s = &y[4 * i..4 * i + 4];
+            let d = dynamics.forcing_tendency(t, s[0], s[1], [s[2], s[3]], cells.h[i]);
+            out.copy_from_slice(&[0.0, 0.0, d[0], d[1]]);
+        });
+        true
+    }
+
     fn accepted(&mut self, t: f64, dt: f64, y: &[f64]) -> Result<(), String> {
         let mut pts = std::mem::take(&mut self.scratch);
         self.dynamics.points(self.cells, y, &mut pts);
@@ -862,6 +952,38 @@ mod tests {
         let w = water_stress(&p, [0.0, 0.0], [-0.1, 0.0]);
         assert!((w[0].hypot(w[1]) - 0.0564300).abs() < 1e-6);
         assert!((w[1].atan2(w[0]).to_degrees() - 25.0).abs() < 1e-9);
+    }
+
+    /// ROS2's implicit block is the derivative of the water-drag acceleration: against central
+    /// differences of [`water_stress`].
+    #[test]
+    fn local_velocity_jacobian_is_the_derivative_of_the_water_drag() {
+        let cfg = Config::from_toml_str("", &[]).unwrap();
+        let d = dynamics(&cfg);
+        let (t, x, y, h) = (3600.0, 1.0e5, -2.0e5, 0.8);
+        let m = d.params.rho_ice * h;
+        let acc = |u: [f64; 2]| {
+            let w = water_stress(&d.params, d.ocean.at(t, x, y), u);
+            [w[0] / m, w[1] / m]
+        };
+        for u in [[0.13, -0.07], [-0.02, 0.31], [0.0, 1e-3]] {
+            let j = d.local_velocity_jacobian(t, x, y, u, h);
+            let e = 1e-7;
+            for c in 0..2 {
+                let (mut up, mut um) = (u, u);
+                up[c] += e;
+                um[c] -= e;
+                let (ap, am) = (acc(up), acc(um));
+                for r in 0..2 {
+                    let fd = (ap[r] - am[r]) / (2.0 * e);
+                    assert!(
+                        (j[r][c] - fd).abs() < 1e-6 * fd.abs().max(1e-6),
+                        "u {u:?}: J[{r}][{c}] = {} against {fd}",
+                        j[r][c]
+                    );
+                }
+            }
+        }
     }
 
     /// Spec §5: 0.1 N/m² at 25 km, 0.025 at 50 km, pointing away from the coast; none beyond

@@ -5,21 +5,27 @@
 //! internal sub-steps. The 5th-order solution is propagated (local extrapolation, as in the
 //! Watts & Shampine RKF45 code) and the embedded 4th-order solution only provides the error
 //! estimate, which is tested against per-component *absolute* tolerances. [`rkc`] holds a
-//! second-order Runge–Kutta–Chebyshev alternative for stiff (viscous-regime) configurations.
+//! second-order Runge–Kutta–Chebyshev alternative for stiff (viscous-regime) configurations,
+//! [`ros2`] a second-order Rosenbrock–W alternative that treats each cell's water drag
+//! implicitly.
 
 use thiserror::Error;
 
 pub mod rkc;
+pub mod ros2;
 #[cfg(test)]
 mod test_systems;
 
-/// The integrator of a run: the paper's RKF45, or RKC2 for stiff configurations.
+/// The integrator of a run: the paper's RKF45, RKC2 for viscous stiffness, or ROS2 for the
+/// cell-local (drag) stiffness.
 #[derive(Debug, Clone)]
 pub enum Integrator {
     /// Runge–Kutta–Fehlberg 4(5) (the paper's choice).
     Rkf45(Rkf45),
     /// Second-order Runge–Kutta–Chebyshev.
     Rkc(rkc::Rkc),
+    /// Second-order Rosenbrock–W with the cell-local velocity blocks implicit.
+    Ros2(ros2::Ros2),
 }
 
 impl Integrator {
@@ -36,6 +42,7 @@ impl Integrator {
         match self {
             Integrator::Rkf45(r) => r.integrate(sys, t0, tout, y, tol, stats),
             Integrator::Rkc(r) => r.integrate(sys, t0, tout, y, tol, stats),
+            Integrator::Ros2(r) => r.integrate(sys, t0, tout, y, tol, stats),
         }
     }
 }
@@ -91,6 +98,19 @@ pub trait OdeSystem {
     /// integration.
     fn accepted(&mut self, _t: f64, _dt: f64, _y: &[f64]) -> Result<(), String> {
         Ok(())
+    }
+
+    /// Append 2 × 2 blocks of the Jacobian ∂F/∂y at (t, y) that [`ros2::Ros2`] treats
+    /// implicitly (default: none, and ROS2 is then Heun's method). The blocks may be any
+    /// approximation: ROS2 keeps its order; they set only its stability.
+    fn local_jacobian(&self, _t: f64, _y: &[f64], _out: &mut Vec<ros2::Block2>) {}
+
+    /// Write (an approximation of) the explicit time derivative ∂F/∂t at (t, y) into `ft` and
+    /// return true, or leave `ft` alone and return false (the default: ∂F/∂t = 0). ROS2 needs
+    /// it where a stiff component relaxes toward a moving target (ice velocity toward the
+    /// wind-driven drift): without it the step lags the target at first order.
+    fn time_derivative(&self, _t: f64, _y: &[f64], _ft: &mut [f64]) -> bool {
+        false
     }
 }
 

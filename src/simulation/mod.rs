@@ -18,6 +18,7 @@ use crate::config::{IceSmoothing, IntegratorKind};
 use crate::dynamics::{CellSystem, Dynamics, shepard_at};
 use crate::geo::domain;
 use crate::integrate::rkc::{Rkc, RkcOptions};
+use crate::integrate::ros2::{Ros2, Ros2Options};
 use crate::integrate::{IntegrateError, Integrator, OdeSystem, Rkf45, Rkf45Options, StepStats};
 use crate::io::trajectories::{Snapshot, TrajectoryMeta, TrajectoryWriter};
 use crate::io::{write_atomic, write_json};
@@ -238,6 +239,11 @@ impl Simulation {
                 h_min: t.min_substep_s,
                 max_substeps: t.max_substeps,
                 ..RkcOptions::default()
+            })),
+            IntegratorKind::Ros2 => Integrator::Ros2(Ros2::new(Ros2Options {
+                h_initial: t.initial_substep_s,
+                h_min: t.min_substep_s,
+                max_substeps: t.max_substeps,
             })),
         };
         let duration = cfg.duration_s();
