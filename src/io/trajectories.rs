@@ -717,11 +717,127 @@ impl Trajectories {
     }
 }
 
+/// How far the same cells (by id) of two runs lie apart at one output time.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Separation {
+    /// Time, s since the runs' start.
+    pub t_s: f64,
+    /// Cells present in both runs.
+    pub n: usize,
+    /// Mean distance, m.
+    pub mean_m: f64,
+    /// Root-mean-square distance, m.
+    pub rms_m: f64,
+    /// Largest distance, m.
+    pub max_m: f64,
+    /// Id of the cell farthest apart (0 when `n` is 0).
+    pub max_id: u64,
+}
+
+/// The plane distance between the positions of each cell id that both runs hold, at every
+/// output time they share (the same start and times, to the millisecond, are required: runs of
+/// one configuration with different integrators, tolerances or thread counts).
+pub fn separation(a: &Trajectories, b: &Trajectories) -> Result<Vec<Separation>> {
+    ensure!(
+        a.start == b.start,
+        "the runs start at different times ({} and {})",
+        a.start,
+        b.start
+    );
+    let nt = a.times_s.len().min(b.times_s.len());
+    if let Some(k) = (0..nt).find(|&k| (a.times_s[k] - b.times_s[k]).abs() > 1e-3) {
+        bail!(
+            "output time {k} differs: {} s against {} s after the start",
+            a.times_s[k],
+            b.times_s[k]
+        );
+    }
+    let index: std::collections::HashMap<u64, usize> =
+        b.ids.iter().enumerate().map(|(r, &id)| (id, r)).collect();
+    let pairs: Vec<(usize, usize)> = a
+        .ids
+        .iter()
+        .enumerate()
+        .filter_map(|(r, id)| index.get(id).map(|&q| (r, q)))
+        .collect();
+    Ok((0..nt)
+        .map(|k| {
+            let mut s = Separation {
+                t_s: a.times_s[k],
+                n: 0,
+                mean_m: 0.0,
+                rms_m: 0.0,
+                max_m: 0.0,
+                max_id: 0,
+            };
+            for &(r, q) in &pairs {
+                let (i, j) = (a.at(r, k), b.at(q, k));
+                let d = (a.x[i] - b.x[j]).hypot(a.y[i] - b.y[j]);
+                if !d.is_finite() {
+                    continue; // the cell does not exist at this time in one of the runs
+                }
+                s.n += 1;
+                s.mean_m += d;
+                s.rms_m += d * d;
+                if d > s.max_m || s.n == 1 {
+                    s.max_m = d;
+                    s.max_id = a.ids[r];
+                }
+            }
+            if s.n > 0 {
+                s.mean_m /= s.n as f64;
+                s.rms_m = (s.rms_m / s.n as f64).sqrt();
+            }
+            s
+        })
+        .collect())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::io::test_dir;
     use netcdf3::{DataType, FileReader};
+
+    /// Two runs of three cells at two times; run b's cell 2 is 3-4-5 km off at the second
+    /// time, cell 3 only in a, and cell 1 gone from b at the first time.
+    #[test]
+    fn separation_matches_cells_by_id_and_skips_missing_ones() {
+        let start = chrono::NaiveDate::from_ymd_opt(2024, 1, 1)
+            .unwrap()
+            .and_hms_opt(0, 0, 0)
+            .unwrap();
+        let mk = |ids: Vec<u64>, x: Vec<f64>, y: Vec<f64>| Trajectories {
+            ids,
+            x,
+            y,
+            ..Trajectories::empty(start, vec![0.0, 43200.0])
+        };
+        // [trajectory][time]
+        let a = mk(
+            vec![1, 2, 3],
+            vec![0.0, 10.0, 5.0, 5.0, 9.0, 9.0],
+            vec![0.0, 0.0, 0.0, 0.0, 9.0, 9.0],
+        );
+        let b = mk(
+            vec![2, 1],
+            vec![5.0, 3005.0, f64::NAN, 10.0],
+            vec![0.0, 4000.0, f64::NAN, 0.0],
+        );
+        let s = separation(&a, &b).unwrap();
+        assert_eq!(s.len(), 2);
+        assert_eq!((s[0].n, s[0].max_m), (1, 0.0));
+        assert_eq!((s[1].n, s[1].max_m, s[1].max_id), (2, 5000.0, 2));
+        assert_eq!(s[1].mean_m, 2500.0);
+        assert!((s[1].rms_m - 5000.0 / 2f64.sqrt()).abs() < 1e-9);
+        // different output times are an error that says which
+        let c = Trajectories {
+            times_s: vec![0.0, 86400.0],
+            ..b.clone()
+        };
+        let e = separation(&a, &c).unwrap_err().to_string();
+        assert!(e.contains("output time 1"), "{e}");
+    }
 
     /// Snapshot whose values are derived from (id, time) so they can be checked
     /// after reading back: var k of cell id at time t = 1000 k + 10 id + t.
