@@ -51,9 +51,10 @@ fn analytic_solution_satisfies_the_balance_to_1e9() {
     assert!(rx.abs() < 1e-9 && ry.abs() < 1e-9, "residual {rx} {ry}");
 }
 
-#[test]
-fn free_drift_scenario_reaches_the_analytic_steady_state() {
-    let cfg = scenario::load("free-drift", &[]).unwrap();
+/// The largest relative speed error and direction error (°) of the central 4 × 4 cells after
+/// the free-drift scenario's run with the given overrides.
+fn central_error(set: &[String]) -> (f64, f64) {
+    let cfg = scenario::load("free-drift", set).unwrap();
     let f = coriolis(cfg.geo.plane_lat_deg);
     let (s, phi) = analytic(&cfg, [10.0, 0.0], f, 1.0);
     let mut sim = Simulation::new(cfg).unwrap();
@@ -71,11 +72,31 @@ fn free_drift_scenario_reaches_the_analytic_steady_state() {
         }
     }
     eprintln!(
-        "analytic: {s:.6} m/s at {:.4}°; worst central error {:.4} % in speed, {:.2e}° in direction",
+        "{set:?}: analytic {s:.6} m/s at {:.4}°; worst central error {:.4} % in speed, {:.2e}° in \
+         direction; {} rhs evaluations",
         phi.to_degrees(),
         100.0 * worst.0,
-        worst.1
+        worst.1,
+        sim.stats.rhs_evals
     );
+    worst
+}
+
+#[test]
+fn free_drift_scenario_reaches_the_analytic_steady_state() {
+    let worst = central_error(&[]);
+    assert!(worst.0 < 0.005, "speed error {} %", 100.0 * worst.0);
+    assert!(worst.1 < 0.5, "direction error {}°", worst.1);
+}
+
+/// The ROS2 integrator at the loose velocity tolerance it is run with (1e-2 m/s) reaches the
+/// same steady state: its implicit drag leaves a steady state of F fixed.
+#[test]
+fn ros2_at_a_loose_tolerance_reaches_the_analytic_steady_state() {
+    let worst = central_error(&[
+        "time.integrator=\"ros2\"".into(),
+        "time.tol_velocity_ms=0.01".into(),
+    ]);
     assert!(worst.0 < 0.005, "speed error {} %", 100.0 * worst.0);
     assert!(worst.1 < 0.5, "direction error {}°", worst.1);
 }

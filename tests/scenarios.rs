@@ -96,22 +96,30 @@ fn a_run_writes_its_outputs_and_is_reproducible() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-/// The same configuration gives bit-identical numbers on 1 and 2 threads.
+/// The same configuration gives bit-identical numbers on 1 and 2 threads, with RKF45 and with
+/// ROS2 (whose Jacobian blocks and forcing tendency are parallel too).
 #[test]
 fn results_do_not_depend_on_the_thread_count() {
-    let run = |threads: usize| {
+    let run = |threads: usize, set: &[String]| {
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
             .build()
             .unwrap();
         pool.install(|| {
-            let cfg = scenario::load("box", &[]).unwrap();
+            let cfg = scenario::load("box", set).unwrap();
             let mut sim = Simulation::new(cfg).unwrap();
             sim.full_step().unwrap();
             sim.cells
         })
     };
-    assert!(run(1) == run(2));
+    assert!(run(1, &[]) == run(2, &[]));
+    // (at its working tolerance: at the paper's 1e-4 m/s its first-order error estimate
+    // holds the box's thin, accelerating cells to sub-second steps)
+    let ros2 = [
+        "time.integrator=\"ros2\"".to_string(),
+        "time.tol_velocity_ms=0.01".to_string(),
+    ];
+    assert!(run(1, &ros2) == run(2, &ros2));
 }
 
 /// The Mehlmann et al. (2021) benchmark: the first 0.1 day (the stiff start from rest) runs with
