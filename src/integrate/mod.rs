@@ -80,6 +80,73 @@ pub(crate) fn check_inputs(
     Ok(())
 }
 
+/// The next sub-step from a proposed step `h` with `remaining` = tout − t left, looking ahead
+/// so that the last step is not a sliver: `(step, is_last)`.
+pub(crate) fn plan_step(h: f64, remaining: f64) -> (f64, bool) {
+    if h >= remaining {
+        (remaining, true)
+    } else if 2.0 * h > remaining {
+        (0.5 * remaining, false)
+    } else {
+        (h, false)
+    }
+}
+
+/// The error ratio E = max_j |err(j)| / tol_j of a step, its worst component, and whether every
+/// error and new state `stage[j]` is finite (if not, E = ∞ and the first bad component).
+pub(crate) fn error_ratio(
+    tol: &[f64],
+    stage: &[f64],
+    err: impl Fn(usize) -> f64,
+) -> (f64, usize, bool) {
+    let (mut e_ratio, mut worst) = (0.0f64, 0);
+    for (j, &tol_j) in tol.iter().enumerate() {
+        let e = err(j);
+        if !e.is_finite() || !stage[j].is_finite() {
+            return (f64::INFINITY, j, false);
+        }
+        let r = e.abs() / tol_j;
+        if r > e_ratio {
+            e_ratio = r;
+            worst = j;
+        }
+    }
+    (e_ratio, worst, true)
+}
+
+/// The failure of a rejected step whose next size `h_new` fell below `h_min`.
+pub(crate) fn underflow(
+    finite: bool,
+    t: f64,
+    h_new: f64,
+    h_min: f64,
+    error_ratio: f64,
+    component: usize,
+) -> IntegrateError {
+    if finite {
+        IntegrateError::StepSizeUnderflow {
+            t,
+            h: h_new,
+            h_min,
+            error_ratio,
+            component,
+        }
+    } else {
+        IntegrateError::NonFinite { t, h: h_new, h_min }
+    }
+}
+
+/// [`OdeSystem::accepted`] after the step from `t` of size `dt`, its refusal as an error.
+pub(crate) fn notify_accepted<S: OdeSystem + ?Sized>(
+    sys: &mut S,
+    t: f64,
+    dt: f64,
+    y: &[f64],
+) -> Result<(), IntegrateError> {
+    sys.accepted(t, dt, y)
+        .map_err(|message| IntegrateError::Callback { t, dt, message })
+}
+
 /// A system of ODEs dy/dt = F(t, y).
 pub trait OdeSystem {
     /// Number of components.
@@ -491,15 +558,7 @@ impl Rkf45 {
             }
             attempts += 1;
 
-            // Step selection with look-ahead so the last step is not a sliver.
-            let remaining = tout - t;
-            let (h, last) = if self.h >= remaining {
-                (remaining, true)
-            } else if 2.0 * self.h > remaining {
-                (0.5 * remaining, false)
-            } else {
-                (self.h, false)
-            };
+            let (h, last) = plan_step(self.h, tout - t);
 
             if !k1_valid {
                 sys.rhs(t, y, &mut self.k[0]);
@@ -509,26 +568,9 @@ impl Rkf45 {
             self.stages(sys, t, h, y);
             stats.rhs_evals += 5;
 
-            // Error ratio; any non-finite derivative, error or new state forces E = inf.
-            let mut e_ratio = 0.0f64;
-            let mut worst = 0;
-            let mut finite = true;
-            for (j, &tol_j) in tol.iter().enumerate() {
-                let err = self.err_component(h, j);
-                if !err.is_finite() || !self.stage[j].is_finite() {
-                    finite = false;
-                    worst = j;
-                    break;
-                }
-                let r = err.abs() / tol_j;
-                if r > e_ratio {
-                    e_ratio = r;
-                    worst = j;
-                }
-            }
-            if !finite {
-                e_ratio = f64::INFINITY;
-            }
+            // any non-finite derivative, error or new state forces E = inf
+            let (e_ratio, worst, finite) =
+                error_ratio(tol, &self.stage, |j| self.err_component(h, j));
 
             if e_ratio <= 1.0 {
                 // Accept.
@@ -554,12 +596,7 @@ impl Rkf45 {
                 rejected_since_accept = false;
                 k1_valid = false;
 
-                sys.accepted(t_start, h, y)
-                    .map_err(|message| IntegrateError::Callback {
-                        t: t_start,
-                        dt: h,
-                        message,
-                    })?;
+                notify_accepted(sys, t_start, h, y)?;
                 if last {
                     return Ok(());
                 }
@@ -574,17 +611,7 @@ impl Rkf45 {
                 };
                 let h_new = s * h;
                 if h_new < h_min {
-                    return Err(if finite {
-                        IntegrateError::StepSizeUnderflow {
-                            t,
-                            h: h_new,
-                            h_min,
-                            error_ratio: e_ratio,
-                            component: worst,
-                        }
-                    } else {
-                        IntegrateError::NonFinite { t, h: h_new, h_min }
-                    });
+                    return Err(underflow(finite, t, h_new, h_min, e_ratio, worst));
                 }
                 self.h = h_new;
             }

@@ -20,7 +20,10 @@
 //! The calling contract (exact arrival at `tout`, `accepted` callback, [`StepStats`],
 //! [`IntegrateError`] guards) is the same as that of [`super::Rkf45::integrate`].
 
-use super::{IntegrateError, OdeSystem, StepStats, check_inputs};
+use super::{
+    IntegrateError, OdeSystem, StepStats, check_inputs, error_ratio, notify_accepted, plan_step,
+    underflow,
+};
 
 /// Safety factor applied to the spectral-radius estimate when choosing stages.
 const RHO_SAFETY: f64 = 1.2;
@@ -451,14 +454,7 @@ impl Rkc {
             } else {
                 self.h
             };
-            let remaining = tout - t;
-            let (h, last) = if h_prop >= remaining {
-                (remaining, true)
-            } else if 2.0 * h_prop > remaining {
-                (0.5 * remaining, false)
-            } else {
-                (h_prop, false)
-            };
+            let (h, last) = plan_step(h_prop, tout - t);
 
             // Error ratio; any non-finite derivative, estimate or new state forces E = inf.
             let mut e_ratio = f64::INFINITY;
@@ -472,23 +468,9 @@ impl Rkc {
                 sys.rhs(t + h, &self.ym1, &mut self.fj);
                 stats.rhs_evals += s as u64;
 
-                finite = true;
-                e_ratio = 0.0;
-                for j in 0..n {
-                    let (yn, y1) = (y[j], self.ym1[j]);
-                    let est = (12.0 * (yn - y1) + 6.0 * h * (self.f0[j] + self.fj[j])) / 15.0;
-                    if !est.is_finite() || !y1.is_finite() {
-                        finite = false;
-                        e_ratio = f64::INFINITY;
-                        worst = j;
-                        break;
-                    }
-                    let r = est.abs() / tol[j];
-                    if r > e_ratio {
-                        e_ratio = r;
-                        worst = j;
-                    }
-                }
+                (e_ratio, worst, finite) = error_ratio(tol, &self.ym1, |j| {
+                    (12.0 * (y[j] - self.ym1[j]) + 6.0 * h * (self.f0[j] + self.fj[j])) / 15.0
+                });
             }
 
             if e_ratio <= 1.0 {
@@ -516,12 +498,7 @@ impl Rkc {
                     need_rho = true;
                 }
 
-                sys.accepted(t_start, h, y)
-                    .map_err(|message| IntegrateError::Callback {
-                        t: t_start,
-                        dt: h,
-                        message,
-                    })?;
+                notify_accepted(sys, t_start, h, y)?;
                 if last {
                     return Ok(());
                 }
@@ -537,17 +514,7 @@ impl Rkc {
                 };
                 let h_new = fac * h;
                 if h_new < h_min {
-                    return Err(if finite {
-                        IntegrateError::StepSizeUnderflow {
-                            t,
-                            h: h_new,
-                            h_min,
-                            error_ratio: e_ratio,
-                            component: worst,
-                        }
-                    } else {
-                        IntegrateError::NonFinite { t, h: h_new, h_min }
-                    });
+                    return Err(underflow(finite, t, h_new, h_min, e_ratio, worst));
                 }
                 self.h = h_new;
             }

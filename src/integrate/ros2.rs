@@ -32,7 +32,10 @@
 //! The calling contract (exact arrival at `tout`, `accepted` callback, [`StepStats`],
 //! [`IntegrateError`] guards) is that of [`super::Rkf45::integrate`].
 
-use super::{IntegrateError, OdeSystem, StepStats, check_inputs};
+use super::{
+    IntegrateError, OdeSystem, StepStats, check_inputs, error_ratio, notify_accepted, plan_step,
+    underflow,
+};
 
 /// γ = 1 + 1/√2 of ROS2.
 pub const GAMMA: f64 = 1.0 + std::f64::consts::FRAC_1_SQRT_2;
@@ -247,14 +250,7 @@ impl Ros2 {
                 });
             }
             attempts += 1;
-            let remaining = tout - t;
-            let (h, last) = if self.h >= remaining {
-                (remaining, true)
-            } else if 2.0 * self.h > remaining {
-                (0.5 * remaining, false)
-            } else {
-                (self.h, false)
-            };
+            let (h, last) = plan_step(self.h, tout - t);
             if !f0_valid {
                 self.linearise(sys, t, y);
                 stats.rhs_evals += 1;
@@ -263,25 +259,7 @@ impl Ros2 {
             self.step(sys, t, h, y);
             stats.rhs_evals += 1;
 
-            let mut e_ratio = 0.0f64;
-            let mut worst = 0;
-            let mut finite = true;
-            for (j, &tol_j) in tol.iter().enumerate() {
-                let err = self.k2[j];
-                if !err.is_finite() || !self.stage[j].is_finite() {
-                    finite = false;
-                    worst = j;
-                    break;
-                }
-                let r = err.abs() / tol_j;
-                if r > e_ratio {
-                    e_ratio = r;
-                    worst = j;
-                }
-            }
-            if !finite {
-                e_ratio = f64::INFINITY;
-            }
+            let (e_ratio, worst, finite) = error_ratio(tol, &self.stage, |j| self.k2[j]);
 
             if e_ratio <= 1.0 {
                 y.copy_from_slice(&self.stage);
@@ -300,12 +278,7 @@ impl Ros2 {
                 self.h = s * h;
                 rejected_since_accept = false;
                 f0_valid = false;
-                sys.accepted(t_start, h, y)
-                    .map_err(|message| IntegrateError::Callback {
-                        t: t_start,
-                        dt: h,
-                        message,
-                    })?;
+                notify_accepted(sys, t_start, h, y)?;
                 if last {
                     return Ok(());
                 }
@@ -319,21 +292,7 @@ impl Ros2 {
                 };
                 let h_new = s * h;
                 if h_new < self.opts.h_min {
-                    return Err(if finite {
-                        IntegrateError::StepSizeUnderflow {
-                            t,
-                            h: h_new,
-                            h_min: self.opts.h_min,
-                            error_ratio: e_ratio,
-                            component: worst,
-                        }
-                    } else {
-                        IntegrateError::NonFinite {
-                            t,
-                            h: h_new,
-                            h_min: self.opts.h_min,
-                        }
-                    });
+                    return Err(underflow(finite, t, h_new, self.opts.h_min, e_ratio, worst));
                 }
                 self.h = h_new;
             }
