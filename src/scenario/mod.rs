@@ -364,6 +364,23 @@ mod tests {
         );
     }
 
+    /// The fast Arctic scenario differs from arctic-2024 only in its name and integrator.
+    #[test]
+    fn the_fast_scenario_is_arctic_2024_with_ros2_at_a_loose_tolerance() {
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/scenarios/arctic-2024-fast.toml"
+        );
+        let mut c = load(path, &[]).unwrap();
+        let a = load("arctic-2024", &[]).unwrap();
+        assert_eq!(c.time.integrator, crate::config::IntegratorKind::Ros2);
+        assert_eq!(c.time.tol_velocity_ms, 0.1);
+        c.time.integrator = a.time.integrator;
+        c.time.tol_velocity_ms = a.time.tol_velocity_ms;
+        c.scenario = a.scenario.clone();
+        assert_eq!(c, a);
+    }
+
     #[test]
     fn unknown_scenario_lists_builtins() {
         let e = load("no-such-scenario", &[]).err().unwrap();
