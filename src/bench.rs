@@ -30,14 +30,16 @@ pub fn rhs_ns_per_cell(sim: &mut Simulation, n: usize) -> f64 {
     times[times.len() / 2] * 1e9 / sim.cells.len().max(1) as f64
 }
 
-/// Run the benchmark: `days` of `arctic-2024` from its start, then the rhs costs (and the
-/// lattices' when `lattices`). `progress` is told each finished full step.
+/// Run the benchmark: `days` of `case` (a scenario name or file; `sphice bench` uses
+/// `arctic-2024`) from its start, then the rhs costs (and the lattices' when `lattices`).
+/// `progress` is told each finished full step.
 pub fn run(
+    case: &str,
     days: f64,
     lattices: bool,
     progress: &mut dyn FnMut(&Simulation),
 ) -> Result<serde_json::Value> {
-    let mut cfg = scenario::load(scenario::DEFAULT, &[])?;
+    let mut cfg = scenario::load(case, &[])?;
     cfg.set_days(days)?;
     let mut sim = Simulation::new(cfg.clone())?;
     let rhs_arctic = rhs_ns_per_cell(&mut sim, 200);
@@ -64,7 +66,11 @@ pub fn run(
         }
     }
     Ok(json!({
-        "case": format!("{} from {}, {days} days", scenario::DEFAULT, cfg.time.start),
+        "case": format!("{} from {}, {days} days", cfg.scenario.name, cfg.time.start),
+        "integrator": format!(
+            "{:?}, tolerances {} m/s and {} m",
+            cfg.time.integrator, cfg.time.tol_velocity_ms, cfg.time.tol_position_m
+        ),
         "model_days": sim.t / DAY_S,
         "cells_start": cells_start,
         "cells_end": sim.cells.len(),

@@ -89,6 +89,10 @@ enum Command {
         /// Model days of the Arctic case.
         #[arg(long, default_value_t = 30.0)]
         days: f64,
+        /// The case to time: a built-in name or a TOML file (e.g.
+        /// scenarios/arctic-2024-fast.toml, the ROS2 integrator).
+        #[arg(long, default_value = scenario::DEFAULT)]
+        scenario: String,
         /// Skip the synthetic lattices.
         #[arg(long)]
         no_lattices: bool,
@@ -502,10 +506,10 @@ fn sweep(file: &Path, out: Option<PathBuf>) -> Result<()> {
     Ok(())
 }
 
-fn bench(days: f64, lattices: bool, out: &Path) -> Result<()> {
+fn bench(scenario: &str, days: f64, lattices: bool, out: &Path) -> Result<()> {
     let total = (days * DAY_S / 43200.0).ceil() as usize;
     let mut progress = Progress::new(total);
-    let b = sphice::bench::run(days, lattices, &mut |sim| {
+    let b = sphice::bench::run(scenario, days, lattices, &mut |sim| {
         progress.call(sim).ok();
     })?;
     if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
@@ -514,8 +518,9 @@ fn bench(days: f64, lattices: bool, out: &Path) -> Result<()> {
     sphice::io::write_json(out, &b)?;
     let f = |k: &str| b[k].as_f64().unwrap_or(f64::NAN);
     println!(
-        "sphice bench: {}, {} threads",
+        "sphice bench: {}, {}, {} threads",
         b["case"].as_str().unwrap_or(""),
+        b["integrator"].as_str().unwrap_or(""),
         b["threads"]
     );
     println!(
@@ -772,7 +777,26 @@ fn validate(
 
 fn main() {
     let cli = Cli::parse();
-    let result = match cli.command {
+    // The whole command runs on a worker of the thread pool (RAYON_NUM_THREADS, default one
+    // per core): with one thread the parallel loops then run inline, without a hand-over to
+    // the pool and back at every loop (futex wake-ups: ~4 % of a one-thread Arctic run).
+    let result = match rayon::ThreadPoolBuilder::new().build() {
+        Ok(pool) => pool.install(|| command(cli)),
+        Err(e) => Err(anyhow::anyhow!("cannot start the thread pool: {e}")),
+    };
+    if let Err(e) = result {
+        if let Some(i) = e.downcast_ref::<sphice::simulation::Interrupted>() {
+            eprintln!("[sphice] {i}");
+            std::process::exit(130);
+        }
+        eprintln!("error: {e:#}");
+        std::process::exit(1);
+    }
+}
+
+/// Carry out the parsed command.
+fn command(cli: Cli) -> Result<()> {
+    match cli.command {
         Some(Command::Run {
             scenario,
             out,
@@ -950,9 +974,10 @@ fn main() {
         }
         Some(Command::Bench {
             days,
+            scenario,
             no_lattices,
             out,
-        }) => bench(days, !no_lattices, &out),
+        }) => bench(&scenario, days, !no_lattices, &out),
         Some(Command::Sweep { file, out }) => sweep(&file, out),
         Some(Command::Budget { checkpoint, out }) => budget(&checkpoint, out),
         Some(Command::Config { scenario, set }) => scenario::load(&scenario, &set)
@@ -975,13 +1000,5 @@ fn main() {
             )
             .and_then(|dir| validate(&dir, &[], None, false, None, None))
         }
-    };
-    if let Err(e) = result {
-        if let Some(i) = e.downcast_ref::<sphice::simulation::Interrupted>() {
-            eprintln!("[sphice] {i}");
-            std::process::exit(130);
-        }
-        eprintln!("error: {e:#}");
-        std::process::exit(1);
     }
 }

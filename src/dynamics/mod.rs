@@ -697,18 +697,26 @@ impl Dynamics {
     /// ∂(du/dt, dv/dt)/∂t of a cell at (x, y) with velocity `u` and thickness `h`: the
     /// tendency of the wind and water stresses as the forcing fields change in time, by a
     /// forward difference over 60 s (exact within a piece of the fields' piecewise-linear
-    /// time interpolation).
+    /// time interpolation). A steady field ([`VectorField::is_steady`]) adds nothing and is
+    /// not evaluated.
     pub fn forcing_tendency(&self, t: f64, x: f64, y: f64, u: [f64; 2], h: f64) -> [f64; 2] {
         const DT: f64 = 60.0;
         let p = &self.params;
         let m = p.rho_ice * h.max(p.h_min);
-        let force = |t: f64| {
-            let a = air_stress(p, self.wind.at(t, x, y));
-            let w = water_stress(p, self.ocean.at(t, x, y), u);
-            [a[0] + w[0], a[1] + w[1]]
+        let mut df = [0.0; 2];
+        let mut add = |f0: [f64; 2], f1: [f64; 2]| {
+            df[0] += f1[0] - f0[0];
+            df[1] += f1[1] - f0[1];
         };
-        let (f0, f1) = (force(t), force(t + DT));
-        [(f1[0] - f0[0]) / (m * DT), (f1[1] - f0[1]) / (m * DT)]
+        if !self.wind.is_steady() {
+            let air = |t: f64| air_stress(p, self.wind.at(t, x, y));
+            add(air(t), air(t + DT));
+        }
+        if !self.ocean.is_steady() {
+            let water = |t: f64| water_stress(p, self.ocean.at(t, x, y), u);
+            add(water(t), water(t + DT));
+        }
+        [df[0] / (m * DT), df[1] / (m * DT)]
     }
 
     /// The stiff, cell-local part of ∂(du/dt, dv/dt)/∂(u, v) of a cell at (x, y) with velocity
@@ -870,6 +878,9 @@ impl OdeSystem for CellSystem<'_> {
 
     fn time_derivative(&self, t: f64, y: &[f64], ft: &mut [f64]) -> bool {
         let (dynamics, cells) = (self.dynamics, &*self.cells);
+        if dynamics.wind.is_steady() && dynamics.ocean.is_steady() {
+            return false;
+        }
         ft.par_chunks_mut(4).enumerate().for_each(|(i, out)| {
             let s = &y[4 * i..4 * i + 4];
             let d = dynamics.forcing_tendency(t, s[0], s[1], [s[2], s[3]], cells.h[i]);

@@ -756,6 +756,9 @@ impl VectorField for GridCurrents {
             _ => [0.0, 0.0],
         }
     }
+    fn is_steady(&self) -> bool {
+        true
+    }
 }
 
 #[cfg(test)]

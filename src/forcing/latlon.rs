@@ -11,7 +11,7 @@
 use anyhow::{Result, anyhow, bail};
 use chrono::NaiveDateTime;
 
-use super::slp::{GridSpec, GriddedField, geostrophic};
+use super::slp::{Geostrophic, GridSpec, GriddedField};
 use crate::config::{Config, DomainKind, format_time};
 use crate::geo::{Projection, in_ring};
 use crate::io::netcdf::{CoordNames, LatLonFile, Quantity, Stencil, apply, stencil};
@@ -162,6 +162,7 @@ pub fn from_netcdf(
         times: vec![],
         data: Vec::with_capacity(records.len() * grid.nx * grid.ny),
     };
+    let geo_op = Geostrophic::new(&grid, &proj, cfg.physics.rho_air);
     for (k, t) in records {
         let nodes: Vec<[f64; 2]> = match q {
             LatLonQuantity::Vector { u_var, v_var } => {
@@ -177,7 +178,7 @@ pub fn from_netcdf(
             }
             LatLonQuantity::Slp { var } => {
                 let p = file.read(var, k, Quantity::Pressure)?;
-                geostrophic(&resample(&p.values), &grid, &proj, cfg.physics.rho_air)
+                geo_op.apply(&resample(&p.values))
             }
         };
         if let Some(n) =

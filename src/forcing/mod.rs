@@ -18,6 +18,10 @@ pub mod slp;
 pub trait VectorField: Sync + Send {
     /// Value at (t, x, y).
     fn at(&self, t: f64, x: f64, y: f64) -> [f64; 2];
+    /// Whether the field does not depend on `t` (its time derivative is then skipped).
+    fn is_steady(&self) -> bool {
+        false
+    }
 }
 
 /// A uniform, steady field.
@@ -27,6 +31,9 @@ pub struct Uniform(pub [f64; 2]);
 impl VectorField for Uniform {
     fn at(&self, _t: f64, _x: f64, _y: f64) -> [f64; 2] {
         self.0
+    }
+    fn is_steady(&self) -> bool {
+        true
     }
 }
 
@@ -82,6 +89,9 @@ impl VectorField for Box2001Ocean {
         let (i, j) = self.extent.frac(x, y);
         [0.2 * j - 0.1, -0.2 * i + 0.1]
     }
+    fn is_steady(&self) -> bool {
+        true
+    }
 }
 
 /// Mehlmann et al. (2021) moving anticyclone: centre m = 256 km + 51.2 km·t/day on the diagonal
@@ -120,6 +130,9 @@ impl VectorField for Mehlmann2021Ocean {
         let (x, y) = (x - self.extent.xmin, y - self.extent.ymin);
         let l = self.extent.lx;
         [0.01 * (2.0 * y - l) / l, 0.01 * (l - 2.0 * x) / l]
+    }
+    fn is_steady(&self) -> bool {
+        true
     }
 }
 
@@ -319,6 +332,33 @@ mod tests {
         lx: 512e3,
         ly: 512e3,
     };
+
+    /// A field that says it is steady is skipped in ROS2's ∂F/∂t: it must not change in time,
+    /// and the time-dependent fields must not say so.
+    #[test]
+    fn fields_that_claim_to_be_steady_do_not_change_in_time() {
+        let period_s = 4.0 * DAY_S;
+        let fields: [(&dyn VectorField, bool); 5] = [
+            (&Uniform([0.1, -0.2]), true),
+            (&Box2001Ocean { extent: EXT }, true),
+            (&Mehlmann2021Ocean { extent: EXT }, true),
+            (
+                &Box2001Wind {
+                    extent: EXT,
+                    period_s,
+                },
+                false,
+            ),
+            (&Mehlmann2021Wind { extent: EXT }, false),
+        ];
+        for (k, (f, steady)) in fields.iter().enumerate() {
+            assert_eq!(f.is_steady(), *steady, "field {k}");
+            let changes = [(100e3, 200e3), (300e3, 150e3), (256e3 + 60e3, 256e3)]
+                .iter()
+                .any(|&(x, y)| f.at(0.0, x, y) != f.at(0.7 * DAY_S, x, y));
+            assert_eq!(changes, !steady, "field {k}");
+        }
+    }
 
     #[test]
     fn mehlmann_wind_is_an_anticyclone_of_the_published_strength() {

@@ -6,6 +6,7 @@
 
 use anyhow::{Result, bail};
 use chrono::NaiveDateTime;
+use rayon::prelude::*;
 
 use super::VectorField;
 use crate::geo::{Projection, coriolis};
@@ -167,6 +168,9 @@ impl VectorField for GriddedField {
         let (a, b) = (self.bilinear(k - 1, x, y), self.bilinear(k, x, y));
         [(1.0 - s) * a[0] + s * b[0], (1.0 - s) * a[1] + s * b[1]]
     }
+    fn is_steady(&self) -> bool {
+        self.times.len() == 1
+    }
 }
 
 /// Which buoy pressure is analysed.
@@ -215,22 +219,58 @@ pub fn analyse_pressure(
 /// U_g = k × ∇p / (ρ_a f), gradients in true distance (map factor k), f at each node.
 /// Centred differences inside, one-sided at the edges.
 pub fn geostrophic(p: &[f64], grid: &GridSpec, proj: &Projection, rho_air: f64) -> Vec<[f64; 2]> {
-    let (nx, ny) = (grid.nx, grid.ny);
-    let at = |i: usize, j: usize| p[j * nx + i];
-    let mut out = Vec::with_capacity(nx * ny);
-    for j in 0..ny {
-        for i in 0..nx {
-            let (x, y) = (grid.x0 + i as f64 * grid.dx, grid.y0 + j as f64 * grid.dx);
-            let (i0, i1) = (i.saturating_sub(1), (i + 1).min(nx - 1));
-            let (j0, j1) = (j.saturating_sub(1), (j + 1).min(ny - 1));
-            let k = proj.scale_factor(x, y);
-            let dpdx = k * (at(i1, j) - at(i0, j)) / ((i1 - i0) as f64 * grid.dx);
-            let dpdy = k * (at(i, j1) - at(i, j0)) / ((j1 - j0) as f64 * grid.dx);
-            let f = coriolis(proj.latitude(x, y));
-            out.push([-dpdy / (rho_air * f), dpdx / (rho_air * f)]);
+    Geostrophic::new(grid, proj, rho_air).apply(p)
+}
+
+/// [`geostrophic`] with the map factor and f of every node computed once, for a sequence of
+/// pressure fields on the same grid (the same numbers to the bit).
+#[derive(Debug, Clone)]
+pub struct Geostrophic {
+    grid: GridSpec,
+    rho_air: f64,
+    /// Map factor k at each node.
+    k: Vec<f64>,
+    /// f at each node, 1/s.
+    f: Vec<f64>,
+}
+
+impl Geostrophic {
+    /// The operator on `grid` of the projection `proj`, with air density `rho_air` (kg/m³).
+    pub fn new(grid: &GridSpec, proj: &Projection, rho_air: f64) -> Self {
+        let (mut k, mut f) = (Vec::new(), Vec::new());
+        for j in 0..grid.ny {
+            for i in 0..grid.nx {
+                let (x, y) = (grid.x0 + i as f64 * grid.dx, grid.y0 + j as f64 * grid.dx);
+                k.push(proj.scale_factor(x, y));
+                f.push(coriolis(proj.latitude(x, y)));
+            }
+        }
+        Geostrophic {
+            grid: *grid,
+            rho_air,
+            k,
+            f,
         }
     }
-    out
+
+    /// The geostrophic wind of pressure `p` (Pa, row-major on the grid).
+    pub fn apply(&self, p: &[f64]) -> Vec<[f64; 2]> {
+        let (grid, rho_air) = (&self.grid, self.rho_air);
+        let (nx, ny) = (grid.nx, grid.ny);
+        let at = |i: usize, j: usize| p[j * nx + i];
+        let mut out = Vec::with_capacity(nx * ny);
+        for j in 0..ny {
+            for i in 0..nx {
+                let (i0, i1) = (i.saturating_sub(1), (i + 1).min(nx - 1));
+                let (j0, j1) = (j.saturating_sub(1), (j + 1).min(ny - 1));
+                let (k, f) = (self.k[j * nx + i], self.f[j * nx + i]);
+                let dpdx = k * (at(i1, j) - at(i0, j)) / ((i1 - i0) as f64 * grid.dx);
+                let dpdy = k * (at(i, j1) - at(i, j0)) / ((j1 - j0) as f64 * grid.dx);
+                out.push([-dpdy / (rho_air * f), dpdx / (rho_air * f)]);
+            }
+        }
+        out
+    }
 }
 
 /// The geostrophic-wind field from 12-hourly buoy records, covering [`start`, `start + duration`].
@@ -243,6 +283,7 @@ pub fn geostrophic_from_buoys(
     a: &SlpAnalysis,
 ) -> Result<GriddedField> {
     let source = a.source;
+    let op = Geostrophic::new(&grid, proj, a.rho_air);
     analysed_from_buoys(
         records,
         proj,
@@ -258,7 +299,7 @@ pub fn geostrophic_from_buoys(
             }?;
             Some(100.0 * hpa)
         },
-        |p| geostrophic(p, &grid, proj, a.rho_air),
+        |p| op.apply(p),
     )
 }
 
@@ -297,7 +338,7 @@ fn analysed_from_buoys(
     a: &SlpAnalysis,
     what: &str,
     value: impl Fn(&BuoyRecord) -> Option<f64>,
-    post: impl Fn(&[f64]) -> Vec<[f64; 2]>,
+    post: impl Fn(&[f64]) -> Vec<[f64; 2]> + Sync,
 ) -> Result<GriddedField> {
     let mut times: Vec<NaiveDateTime> = records.iter().map(|r| r.time).collect();
     times.sort_unstable();
@@ -308,6 +349,7 @@ fn analysed_from_buoys(
         times: vec![],
         data: vec![],
     };
+    let mut inputs = Vec::new();
     for t in times {
         let s = secs(t);
         if s < -a.max_gap_s || s > duration_s + a.max_gap_s {
@@ -322,12 +364,19 @@ fn analysed_from_buoys(
                 Some(([x, y], v))
             })
             .collect();
-        if samples.len() < a.min_buoys {
-            continue;
+        if samples.len() >= a.min_buoys {
+            inputs.push((s, samples));
         }
-        let p = analyse_pressure(&samples, &grid, a.smoothing)?;
-        field.times.push(s);
-        field.data.extend(post(&p));
+    }
+    // the analyses are independent: in parallel, collected (and any error reported) in time
+    // order
+    let analysed: Vec<Result<Vec<[f64; 2]>>> = inputs
+        .par_iter()
+        .map(|(_, samples)| Ok(post(&analyse_pressure(samples, &grid, a.smoothing)?)))
+        .collect();
+    for ((s, _), nodes) in inputs.iter().zip(analysed) {
+        field.times.push(*s);
+        field.data.extend(nodes?);
     }
     let first = field.times.first().copied();
     let last = field.times.last().copied();
@@ -490,6 +539,15 @@ mod tests {
             (v[0] - 1.5).abs() < 1e-12 && (v[1] - 0.25).abs() < 1e-12,
             "{v:?}"
         );
+        assert!(!f.is_steady());
+        // one record: the same at every time, and so steady
+        let one = GriddedField {
+            times: vec![0.0],
+            data: f.data[..4].to_vec(),
+            ..f
+        };
+        assert!(one.is_steady());
+        assert_eq!(one.at(0.0, 5.0, 2.5), one.at(1e6, 5.0, 2.5));
     }
 
     #[test]

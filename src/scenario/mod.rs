@@ -364,7 +364,8 @@ mod tests {
         );
     }
 
-    /// The fast Arctic scenario differs from arctic-2024 only in its name and integrator.
+    /// The fast Arctic scenario differs from arctic-2024 only in its name, integrator and
+    /// tolerances.
     #[test]
     fn the_fast_scenario_is_arctic_2024_with_ros2_at_a_loose_tolerance() {
         let path = concat!(
@@ -375,8 +376,10 @@ mod tests {
         let a = load("arctic-2024", &[]).unwrap();
         assert_eq!(c.time.integrator, crate::config::IntegratorKind::Ros2);
         assert_eq!(c.time.tol_velocity_ms, 0.1);
+        assert_eq!(c.time.tol_position_m, 200.0);
         c.time.integrator = a.time.integrator;
         c.time.tol_velocity_ms = a.time.tol_velocity_ms;
+        c.time.tol_position_m = a.time.tol_position_m;
         c.scenario = a.scenario.clone();
         assert_eq!(c, a);
     }
