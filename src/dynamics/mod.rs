@@ -206,27 +206,28 @@ struct StressPointSums {
     m: [f64; 4],
 }
 
+/// Which of the [`StressPointSums`] a configuration reads: the others are not accumulated.
+#[derive(Debug, Clone, Copy)]
+struct SumsWanted {
+    /// The gradient-correction matrix `m`.
+    correct: bool,
+    /// The moments `me`, `mee`, `he`, `ae` of the linear fit.
+    linear: bool,
+    /// Σ aW u, Σ aW v of the interpolated reference velocity (`wu`, `wv`).
+    velocity: bool,
+}
+
 impl StressPointSums {
     /// Add generator `k` with kernel value `w`, gradient factor `gr` and offset (dx, dy) = q − r_k.
     #[inline]
     #[allow(clippy::too_many_arguments)]
-    fn add(
-        &mut self,
-        w: f64,
-        gr: f64,
-        dx: f64,
-        dy: f64,
-        k: usize,
-        pts: &Points,
-        correct: bool,
-        linear: bool,
-    ) {
+    fn add(&mut self, w: f64, gr: f64, dx: f64, dy: f64, k: usize, pts: &Points, want: SumsWanted) {
         let a = pts.area[k];
         let wa = a * w;
         self.h += wa * pts.h[k];
         self.conc += wa * pts.conc[k];
         self.w += wa;
-        if linear {
+        if want.linear {
             let (ex, ey) = (-dx, -dy);
             self.me[0] += wa * ex;
             self.me[1] += wa * ey;
@@ -238,8 +239,10 @@ impl StressPointSums {
             self.ae[0] += wa * pts.conc[k] * ex;
             self.ae[1] += wa * pts.conc[k] * ey;
         }
-        self.wu += wa * pts.u[k];
-        self.wv += wa * pts.v[k];
+        if want.velocity {
+            self.wu += wa * pts.u[k];
+            self.wv += wa * pts.v[k];
+        }
         let ga = a * gr;
         let (gx, gy) = (ga * dx, ga * dy);
         self.gu[0] += pts.u[k] * gx;
@@ -248,7 +251,7 @@ impl StressPointSums {
         self.gv[1] += pts.v[k] * gy;
         self.g1[0] += gx;
         self.g1[1] += gy;
-        if correct {
+        if want.correct {
             self.m[0] -= gx * dx;
             self.m[1] -= gx * dy;
             self.m[2] -= gy * dx;
@@ -600,7 +603,11 @@ impl Dynamics {
         let d = self.params.stress_offset;
         let offsets = [[d, 0.0], [-d, 0.0], [0.0, d], [0.0, -d]];
         let mut sums = [StressPointSums::default(); 4];
-        let linear = self.params.stress_interpolation == StressInterpolation::Linear;
+        let want = SumsWanted {
+            correct: self.params.gradient_correction,
+            linear: self.params.stress_interpolation == StressInterpolation::Linear,
+            velocity: self.params.stress_ref == StressRefKind::Interpolated,
+        };
         // exp(−2c d (x_i − x_k)) = stencil_k / stencil(x_i)
         let k = &self.kernel;
         let inv = match (
@@ -635,16 +642,7 @@ impl Dynamics {
                 None => self.kernel.w_grad_cross(dx, dy, d),
             };
             for ((s, (w, gr)), o) in sums.iter_mut().zip(wg).zip(offsets) {
-                s.add(
-                    w,
-                    gr,
-                    dx + o[0],
-                    dy + o[1],
-                    kk,
-                    pts,
-                    self.params.gradient_correction,
-                    linear,
-                );
+                s.add(w, gr, dx + o[0], dy + o[1], kk, pts, want);
             }
         }
         (
