@@ -23,11 +23,16 @@ fn lattice(n: usize) -> Simulation {
     Simulation::new(scenario::box_lattice(n, 0.5).expect("valid")).expect("builds")
 }
 
+/// The rhs alone: the cell system (with its coastal clearances, once per full step in a run)
+/// is set up once, outside the timed calls.
 fn rhs(bencher: Bencher, mut sim: Simulation) {
     let mut d = Vec::new();
-    bencher
-        .counter(divan::counter::ItemsCount::new(sim.cells.len()))
-        .bench_local(|| sim.evaluate_rhs(&mut d));
+    let cells = sim.cells.len();
+    sim.with_rhs(|rhs| {
+        bencher
+            .counter(divan::counter::ItemsCount::new(cells))
+            .bench_local(|| rhs(&mut d));
+    });
 }
 
 /// One rhs evaluation (counter: cells, so divan reports the cost per cell).

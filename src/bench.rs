@@ -18,14 +18,16 @@ pub const LATTICE_SIDES: [usize; 4] = [26, 51, 100, 200];
 /// Median wall time of one rhs evaluation of `sim` over `n` evaluations, in ns per cell.
 pub fn rhs_ns_per_cell(sim: &mut Simulation, n: usize) -> f64 {
     let mut d = Vec::new();
-    sim.evaluate_rhs(&mut d); // warm the buffers
-    let mut times: Vec<f64> = (0..n.max(1))
-        .map(|_| {
-            let t = Instant::now();
-            sim.evaluate_rhs(&mut d);
-            t.elapsed().as_secs_f64()
-        })
-        .collect();
+    let mut times: Vec<f64> = sim.with_rhs(|rhs| {
+        rhs(&mut d); // warm the buffers
+        (0..n.max(1))
+            .map(|_| {
+                let t = Instant::now();
+                rhs(&mut d);
+                t.elapsed().as_secs_f64()
+            })
+            .collect()
+    });
     times.sort_by(f64::total_cmp);
     times[times.len() / 2] * 1e9 / sim.cells.len().max(1) as f64
 }

@@ -326,10 +326,18 @@ impl Simulation {
     /// `dydt` (x, y, u, v derivatives per cell), as a sub-step of the integrator makes it
     /// (for benchmarks and diagnostics; the state is not changed).
     pub fn evaluate_rhs(&mut self, dydt: &mut Vec<f64>) {
+        self.with_rhs(|rhs| rhs(dydt));
+    }
+
+    /// Hand `f` an evaluator of the right-hand side at the present state and time (as
+    /// [`Simulation::evaluate_rhs`]), with the cell system set up once: its coastal clearances,
+    /// which a run computes once per full step, are then not part of each evaluation, so
+    /// repeated calls time the rhs alone (benchmarks).
+    pub fn with_rhs<R>(&mut self, f: impl FnOnce(&mut dyn FnMut(&mut Vec<f64>)) -> R) -> R {
         self.cells.pack(&mut self.y);
-        dydt.resize(self.y.len(), 0.0);
         let mut sources = [0.0; 2];
         let n = self.cells.len();
+        let y = &self.y;
         let mut sys = CellSystem::new(
             &self.dynamics,
             &mut self.cells,
@@ -339,7 +347,10 @@ impl Simulation {
         if self.nudge.len() == n {
             sys.nudge = &self.nudge;
         }
-        sys.rhs(self.t, &self.y, dydt);
+        f(&mut |dydt: &mut Vec<f64>| {
+            dydt.resize(y.len(), 0.0);
+            sys.rhs(self.t, y, dydt);
+        })
     }
 
     /// Rebuild the neighbour lists from the present positions.
