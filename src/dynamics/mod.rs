@@ -832,6 +832,11 @@ impl OdeSystem for CellSystem<'_> {
         4 * self.cells.len()
     }
 
+    /// 0 for a position (x, y), 1 for a velocity (u, v).
+    fn component_class(&self, j: usize) -> usize {
+        usize::from(j % 4 >= 2)
+    }
+
     fn rhs(&self, t: f64, y: &[f64], dydt: &mut [f64]) {
         let mut pts = Points::default();
         self.dynamics.points(self.cells, y, &mut pts);

@@ -179,6 +179,12 @@ pub trait OdeSystem {
     fn time_derivative(&self, _t: f64, _y: &[f64], _ft: &mut [f64]) -> bool {
         false
     }
+
+    /// The class of component `j` for [`StepStats::limiting`] (default: all 0); the cell system
+    /// tells positions (0) from velocities (1).
+    fn component_class(&self, _j: usize) -> usize {
+        0
+    }
 }
 
 /// Options of the [`Rkf45`] integrator.
@@ -232,6 +238,11 @@ pub struct StepStats {
     pub rhs_evals: u64,
     /// Sizes of the accepted sub-steps, seconds, in the order they were taken.
     pub substeps: Vec<f64>,
+    /// Step attempts (accepted and rejected) whose error ratio was set by a component of each
+    /// [`OdeSystem::component_class`]: which tolerance limits the step. Counted since the start
+    /// or the last restart (not in checkpoints).
+    #[serde(skip)]
+    pub limiting: Vec<u64>,
 }
 
 impl StepStats {
@@ -251,6 +262,17 @@ impl StepStats {
         self.rejected += other.rejected;
         self.rhs_evals += other.rhs_evals;
         self.substeps.extend_from_slice(&other.substeps);
+        for (class, &n) in other.limiting.iter().enumerate() {
+            self.count_limiting(class, n);
+        }
+    }
+
+    /// Count `n` attempts limited by a component of class `class`.
+    pub fn count_limiting(&mut self, class: usize, n: u64) {
+        if self.limiting.len() <= class {
+            self.limiting.resize(class + 1, 0);
+        }
+        self.limiting[class] += n;
     }
 }
 
@@ -571,6 +593,7 @@ impl Rkf45 {
             // any non-finite derivative, error or new state forces E = inf
             let (e_ratio, worst, finite) =
                 error_ratio(tol, &self.stage, |j| self.err_component(h, j));
+            stats.count_limiting(sys.component_class(worst), 1);
 
             if e_ratio <= 1.0 {
                 // Accept.
@@ -640,6 +663,56 @@ mod tests {
 
     fn order(e_coarse: f64, e_fine: f64) -> f64 {
         (e_coarse / e_fine).log2()
+    }
+
+    /// The inertial oscillation with positions (class 0) told from velocities (class 1).
+    struct Classed(Inertial);
+    impl OdeSystem for Classed {
+        fn len(&self) -> usize {
+            4
+        }
+        fn rhs(&self, t: f64, y: &[f64], d: &mut [f64]) {
+            self.0.rhs(t, y, d)
+        }
+        fn component_class(&self, j: usize) -> usize {
+            usize::from(j >= 2)
+        }
+    }
+
+    /// Every attempt is counted once, under the class whose tolerance set its error ratio:
+    /// a tight position tolerance puts them all under positions, a tight velocity one under
+    /// velocities.
+    #[test]
+    fn step_limits_are_counted_by_the_class_of_the_limiting_component() {
+        for (tol_x, tol_u, class) in [(1e-3, 1e3, 0), (1e9, 1e-7, 1)] {
+            for mut integ in [
+                Integrator::Rkf45(Rkf45::new(Rkf45Options::default())),
+                Integrator::Ros2(ros2::Ros2::new(ros2::Ros2Options::default())),
+            ] {
+                let mut sys = Classed(Inertial::new());
+                let mut y = [0.0, 0.0, 0.1, 0.0];
+                let mut stats = StepStats::default();
+                integ
+                    .integrate(
+                        &mut sys,
+                        0.0,
+                        86400.0,
+                        &mut y,
+                        &[tol_x, tol_x, tol_u, tol_u],
+                        &mut stats,
+                    )
+                    .unwrap();
+                let attempts = stats.accepted + stats.rejected;
+                assert!(attempts > 10, "{attempts}");
+                let mut want = [0; 2];
+                want[class] = attempts;
+                assert_eq!(stats.limiting, want[..=class].to_vec(), "class {class}");
+                let mut merged = StepStats::default();
+                merged.merge(&stats);
+                merged.merge(&stats);
+                assert_eq!(merged.limiting[class], 2 * attempts);
+            }
+        }
     }
 
     #[test]

@@ -471,6 +471,7 @@ impl Rkc {
                 (e_ratio, worst, finite) = error_ratio(tol, &self.ym1, |j| {
                     (12.0 * (y[j] - self.ym1[j]) + 6.0 * h * (self.f0[j] + self.fj[j])) / 15.0
                 });
+                stats.count_limiting(sys.component_class(worst), 1);
             }
 
             if e_ratio <= 1.0 {

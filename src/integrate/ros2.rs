@@ -260,6 +260,7 @@ impl Ros2 {
             stats.rhs_evals += 1;
 
             let (e_ratio, worst, finite) = error_ratio(tol, &self.stage, |j| self.k2[j]);
+            stats.count_limiting(sys.component_class(worst), 1);
 
             if e_ratio <= 1.0 {
                 y.copy_from_slice(&self.stage);
