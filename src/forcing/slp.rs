@@ -217,13 +217,8 @@ pub fn analyse_pressure(
 
 /// Geostrophic wind (m/s, plane axes) from pressure (Pa) on a grid:
 /// U_g = k × ∇p / (ρ_a f), gradients in true distance (map factor k), f at each node.
-/// Centred differences inside, one-sided at the edges.
-pub fn geostrophic(p: &[f64], grid: &GridSpec, proj: &Projection, rho_air: f64) -> Vec<[f64; 2]> {
-    Geostrophic::new(grid, proj, rho_air).apply(p)
-}
-
-/// [`geostrophic`] with the map factor and f of every node computed once, for a sequence of
-/// pressure fields on the same grid (the same numbers to the bit).
+/// Centred differences inside, one-sided at the edges. The map factor and f of every node are
+/// computed once, for a sequence of pressure fields on the same grid.
 #[derive(Debug, Clone)]
 pub struct Geostrophic {
     grid: GridSpec,
@@ -501,7 +496,7 @@ mod tests {
         let p: Vec<f64> = (0..9)
             .map(|n| 100_000.0 + (n % 3) as f64 * 100.0 / k)
             .collect();
-        let u = geostrophic(&p, &grid, &proj, 1.3)[4];
+        let u = Geostrophic::new(&grid, &proj, 1.3).apply(&p)[4];
         let f = coriolis(proj.latitude(x, y));
         let want = 1e-3 / (1.3 * f);
         assert!(
