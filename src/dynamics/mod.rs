@@ -774,6 +774,10 @@ pub fn shepard_at<K: Kernel>(
     if w > 0.0 { s / w } else { f[i] }
 }
 
+/// The names of the [`CellSystem`]'s component classes
+/// ([`crate::integrate::OdeSystem::component_class`]), by class.
+pub const COMPONENT_CLASSES: [&str; 2] = ["position", "velocity"];
+
 /// The cell ODE system over one full step: (x, y, u, v) of every cell, with h, A and area
 /// frozen during a sub-step and advanced after each accepted one.
 pub struct CellSystem<'a> {
@@ -832,7 +836,7 @@ impl OdeSystem for CellSystem<'_> {
         4 * self.cells.len()
     }
 
-    /// 0 for a position (x, y), 1 for a velocity (u, v).
+    /// 0 for a position (x, y), 1 for a velocity (u, v): see [`COMPONENT_CLASSES`].
     fn component_class(&self, j: usize) -> usize {
         usize::from(j % 4 >= 2)
     }

@@ -1155,10 +1155,11 @@ pub fn summary(
         "rhs_evaluations": sim.stats.rhs_evals,
         "substep_s": {"min": mn, "median": md, "max": mx},
         "accepted_substeps_per_full_step": per_stats,
-        "step_limited_by": {
-            "position": sim.stats.limiting.first().copied().unwrap_or(0),
-            "velocity": sim.stats.limiting.get(1).copied().unwrap_or(0),
-        },
+        "step_limited_by": crate::dynamics::COMPONENT_CLASSES
+            .iter()
+            .enumerate()
+            .map(|(c, name)| (name.to_string(), json!(sim.stats.limiting.get(c).copied().unwrap_or(0))))
+            .collect::<serde_json::Map<_, _>>(),
         "cells_start": cells_start,
         "cells_end": sim.cells.len(),
         "export_series": export_series(sim),
