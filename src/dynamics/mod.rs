@@ -1182,6 +1182,81 @@ mod tests {
         assert!(edge_max > 1e-3 * scale);
     }
 
+    /// The stress power of one cell moving at `speed` through a uniform pack at rest (h 2 m,
+    /// A 0.95) in a closed 400-km box of 25-km cells: u · (F(u) − F(0)), F the cell's stress
+    /// divergence, over eight directions of u; (min, max), W/m². The cell sits in the middle
+    /// row, `col` columns from the west wall; neighbour lists of `nn`.
+    fn own_motion_stress_power(sref: StressRefKind, col: usize, speed: f64, nn: usize) -> [f64; 2] {
+        let toml = r#"
+[grid]
+nx = 16
+ny = 16
+dx_m = 25000.0
+x0_m = 12500.0
+y0_m = 12500.0
+[domain]
+kind = "box"
+xmin_m = 0.0
+xmax_m = 400000.0
+ymin_m = 0.0
+ymax_m = 400000.0
+[ice]
+kind = "uniform"
+h_m = 2.0
+a = 0.95
+[wind]
+kind = "zero"
+"#;
+        let mut cfg = Config::from_toml_str(toml, &[]).unwrap();
+        cfg.sph.stress_ref = sref;
+        let init = crate::scenario::build(&cfg).unwrap();
+        let (d, k) = (&init.dynamics, 8 * 16 + col);
+        let force = |u: [f64; 2]| {
+            let mut cells = init.cells.clone();
+            (cells.u[k], cells.v[k]) = (u[0], u[1]);
+            let mut y = vec![];
+            cells.pack(&mut y);
+            let mut pts = Points::default();
+            d.points(&cells, &y, &mut pts);
+            let nl = NeighbourLists::build(&pts.x, &pts.y, pts.n_cells, nn);
+            d.terms(0.0, k, nl.of(k), &pts).stress_div
+        };
+        let f0 = force([0.0, 0.0]);
+        (0..8).fold([f64::MAX, f64::MIN], |[lo, hi], a| {
+            let a = a as f64 * std::f64::consts::FRAC_PI_4;
+            let u = [speed * a.cos(), speed * a.sin()];
+            let f = force(u);
+            let p = u[0] * (f[0] - f0[0]) + u[1] * (f[1] - f0[1]);
+            [lo.min(p), hi.max(p)]
+        })
+    }
+
+    /// Regression (issue 9: the 25-km runs' step-setting cells, which circle at 0.5–0.7 m/s by
+    /// the coasts). The viscous-plastic stress dissipates (σ : ε̇ ≥ 0), so ice at rest must
+    /// resist a cell that moves through it: negative stress power. With the strain rates at the
+    /// stress points referred to the parent cell's own velocity, the cell's velocity enters
+    /// them only through −u_i Σ_k a_k ∇W(q − r_k), the gradient of the neighbours' kernel sum
+    /// at q; truncated at the 20 nearest neighbours with L = 1.5 Δx that sum falls off outward
+    /// and its gradient has the wrong sign, so the stress pushes the cell along its own motion
+    /// (≈ +0.18 N/m² at 0.1 m/s in the open pack). Over 45 neighbours the sums are complete
+    /// enough to dissipate, and so does the interpolated reference ⟨u⟩(q) over 20.
+    #[test]
+    fn regression_twenty_neighbour_sums_with_the_parent_reference_push_a_cell_along_its_motion() {
+        use StressRefKind::{Interpolated, Parent};
+        // the paper's 20 neighbours, parent reference: anti-dissipative in the open pack
+        let [lo, _] = own_motion_stress_power(Parent, 8, 0.1, 20);
+        assert!(lo > 0.01, "open pack, 20 neighbours: {lo} W/m²");
+        for col in [0, 1, 2, 8] {
+            let [_, hi] = own_motion_stress_power(Parent, col, 0.1, 45);
+            assert!(hi < -0.01, "column {col}, 45 neighbours: {hi} W/m²");
+            let [_, hi] = own_motion_stress_power(Interpolated, col, 0.1, 20);
+            assert!(
+                hi < -1e-3,
+                "column {col}, interpolated reference: {hi} W/m²"
+            );
+        }
+    }
+
     /// Ice at rest with a thickness rising linearly along x: the strain rates vanish, so the
     /// stress is the isotropic −P/2 (Hibler 1979, P_r = P) and its divergence is the analytic
     /// −∇P/2 = −(P* ∂h/∂x / 2, 0). This pins the magnitude of the whole chain (h and A to the
