@@ -221,6 +221,26 @@ pub struct TimeConfig {
     pub integrator: IntegratorKind,
     /// RKF45 step-size controller (`elementary`, the classic 0.9 E^{−1/5}, or `pi`).
     pub step_control: crate::integrate::StepControl,
+    /// What ROS2 treats implicitly in each cell's 2 × 2 velocity block: `drag` (the water
+    /// drag and any nudging) or `drag-and-stress` (and the cell's own stress self-coupling
+    /// where it damps).
+    pub ros2_jacobian: Ros2Jacobian,
+}
+
+/// The cell-local Jacobian of the ROS2 integrator (`time.ros2_jacobian`). ROS2 is a W-method:
+/// second order for any Jacobian, so the choice changes the step sizes it can take, not what
+/// it converges to.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Ros2Jacobian {
+    /// The linearised water drag and any assimilation nudging.
+    #[default]
+    Drag,
+    /// Also ∂(stress divergence)/∂(own velocity) of each cell
+    /// ([`crate::dynamics::Dynamics::stress_self_jacobian`]), where its eigenvalues have no
+    /// positive real part: the stiffness of a dissipative stress (`sph.stress_ref =
+    /// "interpolated"`) at fine resolution.
+    DragAndStress,
 }
 
 /// The time integrator.
@@ -252,6 +272,7 @@ impl Default for TimeConfig {
             neighbour_refresh_s: DAY_S,
             integrator: IntegratorKind::Rkf45,
             step_control: crate::integrate::StepControl::Elementary,
+            ros2_jacobian: Ros2Jacobian::Drag,
         }
     }
 }

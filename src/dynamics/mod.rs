@@ -145,6 +145,9 @@ pub struct Dynamics {
     pub advect_coast: bool,
     /// Time discretisation of the divergence terms of h, A and area.
     pub divergence_update: DivergenceUpdate,
+    /// Whether [`CellSystem::local_jacobian`] adds each cell's stress self-coupling
+    /// ([`Dynamics::stress_self_jacobian`]) to the water drag (`time.ros2_jacobian`).
+    pub implicit_stress: bool,
     coriolis: CoriolisTable,
     coast_index: NearestPoint,
     coast_prev: Vec<u32>,
@@ -361,6 +364,7 @@ impl Dynamics {
             advect_kernel,
             advect_coast: cfg.sph.advect_coast,
             divergence_update: cfg.thermo.divergence_update,
+            implicit_stress: cfg.time.ros2_jacobian == crate::config::Ros2Jacobian::DragAndStress,
             coriolis: CoriolisTable::new(Projection::from_config(cfg)),
             coast_index,
             coast_prev,
@@ -600,6 +604,22 @@ impl Dynamics {
         nb: &[u32],
         pts: &Points,
     ) -> ([Stress; 4], Option<[f64; 3]>) {
+        let (sums, adv) = self.stress_sums(xi, yi, nb, pts);
+        (
+            sums.map(|s| s.stress(&self.params, self.rheology.as_ref(), ui, vi)),
+            adv,
+        )
+    }
+
+    /// The four stress points' sums of the generators `nb` around (xi, yi), and the fused SPH
+    /// advecting-velocity sums when they come out of the same loop.
+    fn stress_sums(
+        &self,
+        xi: f64,
+        yi: f64,
+        nb: &[u32],
+        pts: &Points,
+    ) -> ([StressPointSums; 4], Option<[f64; 3]>) {
         let d = self.params.stress_offset;
         let offsets = [[d, 0.0], [-d, 0.0], [0.0, d], [0.0, -d]];
         let mut sums = [StressPointSums::default(); 4];
@@ -645,10 +665,74 @@ impl Dynamics {
                 s.add(w, gr, dx + o[0], dy + o[1], kk, pts, want);
             }
         }
-        (
-            sums.map(|s| s.stress(&self.params, self.rheology.as_ref(), ui, vi)),
-            centre.map(|_| adv),
-        )
+        (sums, centre.map(|_| adv))
+    }
+
+    /// ∂(du/dt, dv/dt)/∂(u_i, v_i) of the stress divergence of cell `i` of thickness `h`
+    /// (neighbour list `nb`, itself first): how the cell's own velocity drives its stress,
+    /// through the strain rates' reference velocity and its own term in the sums. A one-sided
+    /// difference of 1e-4 m/s on the same sums (one pass over the neighbours); `None` without
+    /// a stress. Where it has an eigenvalue with positive real part the cell's own motion is
+    /// anti-dissipative: with `stress_ref = "parent"` over 20 neighbours almost everywhere
+    /// (test `regression_twenty_neighbour_sums_with_the_parent_reference_push_a_cell_along_its_motion`).
+    pub fn stress_self_jacobian(
+        &self,
+        i: usize,
+        nb: &[u32],
+        pts: &Points,
+        h: f64,
+    ) -> Option<[[f64; 2]; 2]> {
+        const DELTA: f64 = 1e-4;
+        if !self.rheology.has_stress() {
+            return None;
+        }
+        let (p, rheology) = (&self.params, self.rheology.as_ref());
+        let (xi, yi, ui, vi) = (pts.x[i], pts.y[i], pts.u[i], pts.v[i]);
+        let (sums, _) = self.stress_sums(xi, yi, nb, pts);
+        let d = p.stress_offset;
+        let div = |st: [Stress; 4]| {
+            [
+                (st[0].xx - st[1].xx + st[2].xy - st[3].xy) / (2.0 * d),
+                (st[0].xy - st[1].xy + st[2].yy - st[3].yy) / (2.0 * d),
+            ]
+        };
+        let base = div(sums.map(|s| s.stress(p, rheology, ui, vi)));
+        // the cell's own term at each stress point q = r_i + o (offset o, kernel value w)
+        let own = self.kernel.w_grad_cross(0.0, 0.0, d);
+        let offsets = [[d, 0.0], [-d, 0.0], [0.0, d], [0.0, -d]];
+        let a = pts.area[i];
+        let m = p.rho_ice * h.max(p.h_min);
+        // column c of the block: the response to δ in u (c = 0) or v (c = 1)
+        let column = |c: usize| {
+            let mut st = [Stress::default(); 4];
+            for (q, s) in st.iter_mut().enumerate() {
+                let mut sq = sums[q];
+                let (w, gr) = own[q];
+                let g = [a * gr * offsets[q][0], a * gr * offsets[q][1]];
+                let (gs, ws) = if c == 0 {
+                    (&mut sq.gu, &mut sq.wu)
+                } else {
+                    (&mut sq.gv, &mut sq.wv)
+                };
+                gs[0] += DELTA * g[0];
+                gs[1] += DELTA * g[1];
+                *ws += DELTA * a * w;
+                let (up, vp) = if c == 0 {
+                    (ui + DELTA, vi)
+                } else {
+                    (ui, vi + DELTA)
+                };
+                *s = sq.stress(p, rheology, up, vp);
+            }
+            let f = div(st);
+            [
+                (f[0] - base[0]) / (DELTA * m),
+                (f[1] - base[1]) / (DELTA * m),
+            ]
+        };
+        let (cu, cv) = (column(0), column(1));
+        let j = [[cu[0], cv[0]], [cu[1], cv[1]]];
+        Some(j)
     }
 
     /// Divergence D = ⟨∂u/∂x⟩ + ⟨∂v/∂y⟩ at cell `i` (eq 5, f_ref = the cell's own velocity).
@@ -868,12 +952,33 @@ impl OdeSystem for CellSystem<'_> {
 
     fn local_jacobian(&self, t: f64, y: &[f64], out: &mut Vec<Block2>) {
         let (dynamics, cells, nudge) = (self.dynamics, &*self.cells, self.nudge);
+        let mut pts = Points::default();
+        if dynamics.implicit_stress {
+            dynamics.points(cells, y, &mut pts);
+        }
+        let (pts, nl) = (&pts, self.neighbours);
         let blocks = (0..cells.len()).into_par_iter().map(|i| {
             let s = &y[4 * i..4 * i + 4];
             let mut j = dynamics.local_velocity_jacobian(t, s[0], s[1], [s[2], s[3]], cells.h[i]);
             if let Some(n) = nudge.get(i) {
                 j[0][0] -= n.rate;
                 j[1][1] -= n.rate;
+            }
+            // the stress self-coupling where it damps (both eigenvalues in the closed left
+            // half-plane): an anti-dissipative block would bring W = I − γhJ toward singular
+            if dynamics.implicit_stress
+                && let Some(js) = dynamics.stress_self_jacobian(i, nl.of(i), pts, cells.h[i])
+            {
+                let (tr, det) = (
+                    js[0][0] + js[1][1],
+                    js[0][0] * js[1][1] - js[0][1] * js[1][0],
+                );
+                if tr <= 0.0 && det >= 0.0 {
+                    for (row, add) in j.iter_mut().zip(js) {
+                        row[0] += add[0];
+                        row[1] += add[1];
+                    }
+                }
             }
             Block2 {
                 offset: 4 * i + 2,
@@ -1187,6 +1292,31 @@ mod tests {
     /// divergence, over eight directions of u; (min, max), W/m². The cell sits in the middle
     /// row, `col` columns from the west wall; neighbour lists of `nn`.
     fn own_motion_stress_power(sref: StressRefKind, col: usize, speed: f64, nn: usize) -> [f64; 2] {
+        let init = box_pack(sref);
+        let (d, k) = (&init.dynamics, 8 * 16 + col);
+        let force = |u: [f64; 2]| {
+            let mut cells = init.cells.clone();
+            (cells.u[k], cells.v[k]) = (u[0], u[1]);
+            let mut y = vec![];
+            cells.pack(&mut y);
+            let mut pts = Points::default();
+            d.points(&cells, &y, &mut pts);
+            let nl = NeighbourLists::build(&pts.x, &pts.y, pts.n_cells, nn);
+            d.terms(0.0, k, nl.of(k), &pts).stress_div
+        };
+        let f0 = force([0.0, 0.0]);
+        (0..8).fold([f64::MAX, f64::MIN], |[lo, hi], a| {
+            let a = a as f64 * std::f64::consts::FRAC_PI_4;
+            let u = [speed * a.cos(), speed * a.sin()];
+            let f = force(u);
+            let p = u[0] * (f[0] - f0[0]) + u[1] * (f[1] - f0[1]);
+            [lo.min(p), hi.max(p)]
+        })
+    }
+
+    /// A uniform pack at rest (h 2 m, A 0.95) of 16 × 16 cells 25 km apart in a closed 400-km
+    /// box, with the strain rates' reference velocity `sref`.
+    fn box_pack(sref: StressRefKind) -> crate::scenario::Initial {
         let toml = r#"
 [grid]
 nx = 16
@@ -1209,26 +1339,60 @@ kind = "zero"
 "#;
         let mut cfg = Config::from_toml_str(toml, &[]).unwrap();
         cfg.sph.stress_ref = sref;
-        let init = crate::scenario::build(&cfg).unwrap();
-        let (d, k) = (&init.dynamics, 8 * 16 + col);
-        let force = |u: [f64; 2]| {
-            let mut cells = init.cells.clone();
-            (cells.u[k], cells.v[k]) = (u[0], u[1]);
-            let mut y = vec![];
-            cells.pack(&mut y);
-            let mut pts = Points::default();
-            d.points(&cells, &y, &mut pts);
-            let nl = NeighbourLists::build(&pts.x, &pts.y, pts.n_cells, nn);
-            d.terms(0.0, k, nl.of(k), &pts).stress_div
-        };
-        let f0 = force([0.0, 0.0]);
-        (0..8).fold([f64::MAX, f64::MIN], |[lo, hi], a| {
-            let a = a as f64 * std::f64::consts::FRAC_PI_4;
-            let u = [speed * a.cos(), speed * a.sin()];
-            let f = force(u);
-            let p = u[0] * (f[0] - f0[0]) + u[1] * (f[1] - f0[1]);
-            [lo.min(p), hi.max(p)]
-        })
+        crate::scenario::build(&cfg).unwrap()
+    }
+
+    /// The self-coupling from the sums' bookkeeping equals a full re-evaluation of the stress
+    /// divergence with the cell's velocity changed by the same 1e-4 m/s, in a sheared pack by
+    /// the wall and in the open, for both reference velocities; and its sign is that of the
+    /// stress power above: damping with the interpolated reference, not with the parent one.
+    #[test]
+    fn stress_self_jacobian_is_the_derivative_of_the_stress_divergence() {
+        for sref in [StressRefKind::Parent, StressRefKind::Interpolated] {
+            let mut init = box_pack(sref);
+            for k in 0..init.cells.len() {
+                init.cells.u[k] = 0.05 + 2e-7 * init.cells.y[k];
+                init.cells.v[k] = -0.02 + 1e-7 * init.cells.x[k];
+            }
+            let d = &init.dynamics;
+            for k in [8 * 16, 8 * 16 + 1, 8 * 16 + 8] {
+                let pts_with = |du: [f64; 2]| {
+                    let mut cells = init.cells.clone();
+                    cells.u[k] += du[0];
+                    cells.v[k] += du[1];
+                    let mut y = vec![];
+                    cells.pack(&mut y);
+                    let mut pts = Points::default();
+                    d.points(&cells, &y, &mut pts);
+                    pts
+                };
+                let pts = pts_with([0.0, 0.0]);
+                let nl = NeighbourLists::build(&pts.x, &pts.y, pts.n_cells, 20);
+                let j = d.stress_self_jacobian(k, nl.of(k), &pts, 2.0).unwrap();
+                let m = d.params.rho_ice * 2.0;
+                let f0 = d.terms(0.0, k, nl.of(k), &pts).stress_div;
+                for (c, du) in [[1e-4, 0.0], [0.0, 1e-4]].into_iter().enumerate() {
+                    let f = d.terms(0.0, k, nl.of(k), &pts_with(du)).stress_div;
+                    for r in 0..2 {
+                        let want = (f[r] - f0[r]) / (1e-4 * m);
+                        let tol = 1e-6 * (j[0][0].abs() + j[1][1].abs());
+                        assert!(
+                            (j[r][c] - want).abs() < tol,
+                            "{sref:?} cell {k}: J[{r}][{c}] = {} against {want}",
+                            j[r][c]
+                        );
+                    }
+                }
+                let trace = j[0][0] + j[1][1];
+                match sref {
+                    StressRefKind::Interpolated => assert!(trace < 0.0, "cell {k}: {trace}"),
+                    StressRefKind::Parent if k == 8 * 16 + 8 => {
+                        assert!(trace > 0.0, "cell {k}: {trace}")
+                    }
+                    StressRefKind::Parent => {}
+                }
+            }
+        }
     }
 
     /// Regression (issue 9: the 25-km runs' step-setting cells, which circle at 0.5–0.7 m/s by
