@@ -546,21 +546,31 @@ impl Dynamics {
     /// [`Dynamics::terms`], with the coastal force left at zero unless `near_coast` (the caller
     /// knows from [`Dynamics::coast_clearance`] that the cell is out of the force's reach).
     fn terms_near(&self, t: f64, i: usize, nb: &[u32], pts: &Points, near_coast: bool) -> Terms {
+        self.terms_with_sums(t, i, nb, pts, near_coast).0
+    }
+
+    /// [`Dynamics::terms_near`] and the stress points' sums behind its stress divergence
+    /// (`None` without a stress).
+    fn terms_with_sums(
+        &self,
+        t: f64,
+        i: usize,
+        nb: &[u32],
+        pts: &Points,
+        near_coast: bool,
+    ) -> (Terms, Option<[StressPointSums; 4]>) {
         let p = &self.params;
         let (xi, yi, ui, vi) = (pts.x[i], pts.y[i], pts.u[i], pts.v[i]);
         let mut out = Terms {
             f: self.f_at(xi, yi),
             ..Default::default()
         };
-        let mut fused = None;
+        let (mut fused, mut sums) = (None, None);
         if self.rheology.has_stress() {
-            let d = p.stress_offset;
-            let ([e, w, n, s], adv) = self.stresses(xi, yi, ui, vi, nb, pts);
-            out.stress_div = [
-                (e.xx - w.xx + n.xy - s.xy) / (2.0 * d),
-                (e.xy - w.xy + n.yy - s.yy) / (2.0 * d),
-            ];
-            fused = adv;
+            let (sm, adv) = self.stress_sums(xi, yi, nb, pts);
+            let st = sm.map(|s| s.stress(p, self.rheology.as_ref(), ui, vi));
+            out.stress_div = stress_divergence(&st, p.stress_offset);
+            (fused, sums) = (adv, Some(sm));
         }
         out.advect = match (p.advect, fused) {
             (AdvectKind::Own, _) => [ui, vi],
@@ -587,32 +597,15 @@ impl Dynamics {
         if near_coast {
             out.coast = self.coast_force(xi, yi);
         }
-        out
+        (out, sums)
     }
 
-    /// Stresses at the four stress points E, W, N, S of a cell at (xi, yi) with velocity
-    /// (ui, vi) and neighbour list `nb` (SPEC §4.1): h, A interpolated with coastal points
-    /// included, strain rates by §2.3. One pass over the neighbours serves all four points
-    /// ([`Kernel::w_grad_cross`]). With factored stencils and a fused advecting kernel, the
-    /// same pass also returns the sums Σ aW u, Σ aW v, Σ aW of û.
-    fn stresses(
-        &self,
-        xi: f64,
-        yi: f64,
-        ui: f64,
-        vi: f64,
-        nb: &[u32],
-        pts: &Points,
-    ) -> ([Stress; 4], Option<[f64; 3]>) {
-        let (sums, adv) = self.stress_sums(xi, yi, nb, pts);
-        (
-            sums.map(|s| s.stress(&self.params, self.rheology.as_ref(), ui, vi)),
-            adv,
-        )
-    }
-
-    /// The four stress points' sums of the generators `nb` around (xi, yi), and the fused SPH
-    /// advecting-velocity sums when they come out of the same loop.
+    /// The sums behind the stresses at the four stress points E, W, N, S of a cell at (xi, yi)
+    /// with neighbour list `nb` (SPEC §4.1): h, A interpolated with coastal points included,
+    /// strain rates by §2.3 once [`StressPointSums::stress`] is given the cell's velocity. One
+    /// pass over the neighbours serves all four points ([`Kernel::w_grad_cross`]). With
+    /// factored stencils and a fused advecting kernel, the same pass also returns the sums
+    /// Σ aW u, Σ aW v, Σ aW of û.
     fn stress_sums(
         &self,
         xi: f64,
@@ -682,20 +675,26 @@ impl Dynamics {
         pts: &Points,
         h: f64,
     ) -> Option<[[f64; 2]; 2]> {
-        const DELTA: f64 = 1e-4;
         if !self.rheology.has_stress() {
             return None;
         }
+        let (sums, _) = self.stress_sums(pts.x[i], pts.y[i], nb, pts);
+        Some(self.self_jacobian_from_sums(&sums, i, pts, h))
+    }
+
+    /// [`Dynamics::stress_self_jacobian`] from the cell's stress point sums.
+    fn self_jacobian_from_sums(
+        &self,
+        sums: &[StressPointSums; 4],
+        i: usize,
+        pts: &Points,
+        h: f64,
+    ) -> [[f64; 2]; 2] {
+        const DELTA: f64 = 1e-4;
         let (p, rheology) = (&self.params, self.rheology.as_ref());
-        let (xi, yi, ui, vi) = (pts.x[i], pts.y[i], pts.u[i], pts.v[i]);
-        let (sums, _) = self.stress_sums(xi, yi, nb, pts);
+        let (ui, vi) = (pts.u[i], pts.v[i]);
         let d = p.stress_offset;
-        let div = |st: [Stress; 4]| {
-            [
-                (st[0].xx - st[1].xx + st[2].xy - st[3].xy) / (2.0 * d),
-                (st[0].xy - st[1].xy + st[2].yy - st[3].yy) / (2.0 * d),
-            ]
-        };
+        let div = |st: [Stress; 4]| stress_divergence(&st, d);
         let base = div(sums.map(|s| s.stress(p, rheology, ui, vi)));
         // the cell's own term at each stress point q = r_i + o (offset o, kernel value w)
         let own = self.kernel.w_grad_cross(0.0, 0.0, d);
@@ -731,8 +730,7 @@ impl Dynamics {
             ]
         };
         let (cu, cv) = (column(0), column(1));
-        let j = [[cu[0], cv[0]], [cu[1], cv[1]]];
-        Some(j)
+        [[cu[0], cv[0]], [cu[1], cv[1]]]
     }
 
     /// Divergence D = ⟨∂u/∂x⟩ + ⟨∂v/∂y⟩ at cell `i` (eq 5, f_ref = the cell's own velocity).
@@ -764,6 +762,28 @@ impl Dynamics {
         near_coast: bool,
     ) -> [f64; 4] {
         let tm = self.terms_near(t, i, nb, pts, near_coast);
+        self.derivative_from_terms(&tm, i, pts, h)
+    }
+
+    /// [`Dynamics::derivative`] and, with a stress, [`Dynamics::stress_self_jacobian`] from the
+    /// same pass over the neighbours.
+    pub fn derivative_and_stress_jacobian(
+        &self,
+        t: f64,
+        i: usize,
+        nb: &[u32],
+        pts: &Points,
+        h: f64,
+        near_coast: bool,
+    ) -> ([f64; 4], Option<[[f64; 2]; 2]>) {
+        let (tm, sums) = self.terms_with_sums(t, i, nb, pts, near_coast);
+        (
+            self.derivative_from_terms(&tm, i, pts, h),
+            sums.map(|s| self.self_jacobian_from_sums(&s, i, pts, h)),
+        )
+    }
+
+    fn derivative_from_terms(&self, tm: &Terms, i: usize, pts: &Points, h: f64) -> [f64; 4] {
         let m = self.params.rho_ice * h.max(self.params.h_min);
         let (u, v) = (pts.u[i], pts.v[i]);
         [
@@ -845,6 +865,16 @@ impl Dynamics {
     }
 }
 
+/// The four-point stress divergence (σ_E − σ_W)/(2d) + (σ_N − σ_S)/(2d) of the stresses at
+/// the stress points E, W, N, S offset by `d`, N/m².
+fn stress_divergence(st: &[Stress; 4], d: f64) -> [f64; 2] {
+    let [e, w, n, s] = st;
+    [
+        (e.xx - w.xx + n.xy - s.xy) / (2.0 * d),
+        (e.xy - w.xy + n.yy - s.yy) / (2.0 * d),
+    ]
+}
+
 /// Shepard-normalised interpolation of a generator field to cell `i`'s position.
 pub fn shepard_at<K: Kernel>(
     kern: &K,
@@ -883,6 +913,56 @@ pub struct CellSystem<'a> {
 }
 
 impl<'a> CellSystem<'a> {
+    /// Whether cell `i` at state `y` may feel the coastal force (its clearance from the start
+    /// of the full step is used up, or unknown).
+    fn near_coast(&self, i: usize, y: &[f64]) -> bool {
+        self.coast_clear.get(i).is_none_or(|&[x0, y0, c]| {
+            let (dx, dy) = (y[4 * i] - x0, y[4 * i + 1] - y0);
+            c <= 0.0 || dx * dx + dy * dy >= c * c
+        })
+    }
+
+    /// Add the assimilation's nudge of cell `i` (drift correction and acceleration) to `d`.
+    fn add_nudge(&self, i: usize, y: &[f64], d: &mut [f64; 4]) {
+        if let Some(n) = self.nudge.get(i) {
+            let a = n.acceleration([y[4 * i + 2], y[4 * i + 3]]);
+            d[0] += n.drift[0];
+            d[1] += n.drift[1];
+            d[2] += a[0];
+            d[3] += a[1];
+        }
+    }
+
+    /// Cell `i`'s implicit block: the linearised water drag, any nudging, and the stress
+    /// self-coupling `js` where it damps (both eigenvalues in the closed left half-plane: an
+    /// anti-dissipative block would bring W = I − γhJ toward singular).
+    fn block(&self, t: f64, i: usize, y: &[f64], js: Option<[[f64; 2]; 2]>) -> Block2 {
+        let s = &y[4 * i..4 * i + 4];
+        let mut j =
+            self.dynamics
+                .local_velocity_jacobian(t, s[0], s[1], [s[2], s[3]], self.cells.h[i]);
+        if let Some(n) = self.nudge.get(i) {
+            j[0][0] -= n.rate;
+            j[1][1] -= n.rate;
+        }
+        if let Some(js) = js {
+            let (tr, det) = (
+                js[0][0] + js[1][1],
+                js[0][0] * js[1][1] - js[0][1] * js[1][0],
+            );
+            if tr <= 0.0 && det >= 0.0 {
+                for (row, add) in j.iter_mut().zip(js) {
+                    row[0] += add[0];
+                    row[1] += add[1];
+                }
+            }
+        }
+        Block2 {
+            offset: 4 * i + 2,
+            j,
+        }
+    }
+
     /// The system over a full step from the cells' present state, with their coastal
     /// clearances.
     pub fn new(
@@ -928,62 +1008,50 @@ impl OdeSystem for CellSystem<'_> {
     fn rhs(&self, t: f64, y: &[f64], dydt: &mut [f64]) {
         let mut pts = Points::default();
         self.dynamics.points(self.cells, y, &mut pts);
-        let cells = &*self.cells;
-        let dynamics = self.dynamics;
-        let nl = self.neighbours;
-        let clear = &self.coast_clear;
-        let nudge = self.nudge;
+        let (cells, dynamics, nl) = (&*self.cells, self.dynamics, self.neighbours);
         dydt.par_chunks_mut(4).enumerate().for_each(|(i, out)| {
-            let near = clear.get(i).is_none_or(|&[x0, y0, c]| {
-                let (dx, dy) = (y[4 * i] - x0, y[4 * i + 1] - y0);
-                c <= 0.0 || dx * dx + dy * dy >= c * c
-            });
+            let near = self.near_coast(i, y);
             let mut d = dynamics.derivative(t, i, nl.of(i), &pts, cells.h[i], near);
-            if let Some(n) = nudge.get(i) {
-                let a = n.acceleration([y[4 * i + 2], y[4 * i + 3]]);
-                d[0] += n.drift[0];
-                d[1] += n.drift[1];
-                d[2] += a[0];
-                d[3] += a[1];
-            }
+            self.add_nudge(i, y, &mut d);
             out.copy_from_slice(&d);
         });
     }
 
     fn local_jacobian(&self, t: f64, y: &[f64], out: &mut Vec<Block2>) {
-        let (dynamics, cells, nudge) = (self.dynamics, &*self.cells, self.nudge);
+        let (dynamics, cells) = (self.dynamics, &*self.cells);
         let mut pts = Points::default();
         if dynamics.implicit_stress {
             dynamics.points(cells, y, &mut pts);
         }
         let (pts, nl) = (&pts, self.neighbours);
         let blocks = (0..cells.len()).into_par_iter().map(|i| {
-            let s = &y[4 * i..4 * i + 4];
-            let mut j = dynamics.local_velocity_jacobian(t, s[0], s[1], [s[2], s[3]], cells.h[i]);
-            if let Some(n) = nudge.get(i) {
-                j[0][0] -= n.rate;
-                j[1][1] -= n.rate;
-            }
-            // the stress self-coupling where it damps (both eigenvalues in the closed left
-            // half-plane): an anti-dissipative block would bring W = I − γhJ toward singular
-            if dynamics.implicit_stress
-                && let Some(js) = dynamics.stress_self_jacobian(i, nl.of(i), pts, cells.h[i])
-            {
-                let (tr, det) = (
-                    js[0][0] + js[1][1],
-                    js[0][0] * js[1][1] - js[0][1] * js[1][0],
-                );
-                if tr <= 0.0 && det >= 0.0 {
-                    for (row, add) in j.iter_mut().zip(js) {
-                        row[0] += add[0];
-                        row[1] += add[1];
-                    }
-                }
-            }
-            Block2 {
-                offset: 4 * i + 2,
-                j,
-            }
+            let js = dynamics
+                .implicit_stress
+                .then(|| dynamics.stress_self_jacobian(i, nl.of(i), pts, cells.h[i]))
+                .flatten();
+            self.block(t, i, y, js)
+        });
+        out.par_extend(blocks);
+    }
+
+    fn rhs_and_local_jacobian(&self, t: f64, y: &[f64], dydt: &mut [f64], out: &mut Vec<Block2>) {
+        let dynamics = self.dynamics;
+        if !dynamics.implicit_stress {
+            self.rhs(t, y, dydt);
+            self.local_jacobian(t, y, out);
+            return;
+        }
+        // the stress self-coupling from the sums of F's own pass
+        let mut pts = Points::default();
+        dynamics.points(self.cells, y, &mut pts);
+        let (cells, nl, pts) = (&*self.cells, self.neighbours, &pts);
+        let blocks = dydt.par_chunks_mut(4).enumerate().map(|(i, d_out)| {
+            let near = self.near_coast(i, y);
+            let (mut d, js) =
+                dynamics.derivative_and_stress_jacobian(t, i, nl.of(i), pts, cells.h[i], near);
+            self.add_nudge(i, y, &mut d);
+            d_out.copy_from_slice(&d);
+            self.block(t, i, y, js)
         });
         out.par_extend(blocks);
     }
@@ -1393,6 +1461,42 @@ kind = "zero"
                 }
             }
         }
+    }
+
+    /// ROS2's start-of-step call makes F and the blocks in one pass with
+    /// `time.ros2_jacobian = "drag-and-stress"`: the same numbers, to the bit, as `rhs` and
+    /// `local_jacobian` apart; and some blocks do take a stress part.
+    #[test]
+    fn fused_rhs_and_jacobian_equal_the_separate_calls() {
+        use crate::integrate::OdeSystem;
+        let mut init = box_pack(StressRefKind::Interpolated);
+        init.dynamics.implicit_stress = true;
+        for k in 0..init.cells.len() {
+            init.cells.u[k] = 0.05 + 2e-7 * init.cells.y[k];
+            init.cells.v[k] = -0.02 + 1e-7 * init.cells.x[k] + 1e-3 * (k % 3) as f64;
+        }
+        let d = &init.dynamics;
+        let mut cells = init.cells.clone();
+        let mut y = vec![];
+        cells.pack(&mut y);
+        let mut pts = Points::default();
+        d.points(&cells, &y, &mut pts);
+        let nl = NeighbourLists::build(&pts.x, &pts.y, pts.n_cells, 20);
+        let mut sources = [0.0; 2];
+        let sys = CellSystem::new(d, &mut cells, &nl, &mut sources);
+        let (mut f1, mut f2) = (vec![0.0; y.len()], vec![0.0; y.len()]);
+        let (mut b1, mut b2) = (vec![], vec![]);
+        sys.rhs(0.0, &y, &mut f1);
+        sys.local_jacobian(0.0, &y, &mut b1);
+        sys.rhs_and_local_jacobian(0.0, &y, &mut f2, &mut b2);
+        assert_eq!(f1, f2);
+        assert_eq!(b1, b2);
+        let drag_only = |k: usize| {
+            let s = &y[4 * k..4 * k + 4];
+            d.local_velocity_jacobian(0.0, s[0], s[1], [s[2], s[3]], sys.cells.h[k])
+        };
+        let with_stress = (0..b1.len()).filter(|&k| b1[k].j != drag_only(k)).count();
+        assert!(with_stress > b1.len() / 2, "{with_stress} of {}", b1.len());
     }
 
     /// Regression (issue 9: the 25-km runs' step-setting cells, which circle at 0.5–0.7 m/s by

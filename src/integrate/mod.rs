@@ -172,6 +172,20 @@ pub trait OdeSystem {
     /// approximation: ROS2 keeps its order; they set only its stability.
     fn local_jacobian(&self, _t: f64, _y: &[f64], _out: &mut Vec<ros2::Block2>) {}
 
+    /// F(t, y) into `dydt` and [`OdeSystem::local_jacobian`]'s blocks into `out`: what
+    /// [`ros2::Ros2`] needs at the start of a step. The default makes the two calls; a system
+    /// whose blocks come from the same sums as F overrides it to make one pass.
+    fn rhs_and_local_jacobian(
+        &self,
+        t: f64,
+        y: &[f64],
+        dydt: &mut [f64],
+        out: &mut Vec<ros2::Block2>,
+    ) {
+        self.rhs(t, y, dydt);
+        self.local_jacobian(t, y, out);
+    }
+
     /// Write (an approximation of) the explicit time derivative ∂F/∂t at (t, y) into `ft` and
     /// return true, or leave `ft` alone and return false (the default: ∂F/∂t = 0). ROS2 needs
     /// it where a stiff component relaxes toward a moving target (ice velocity toward the

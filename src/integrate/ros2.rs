@@ -131,9 +131,8 @@ impl Ros2 {
 
     /// F(t, y), the Jacobian blocks and ∂F/∂t at the start of a step.
     fn linearise<S: OdeSystem + ?Sized>(&mut self, sys: &S, t: f64, y: &[f64]) {
-        sys.rhs(t, y, &mut self.f0);
         self.blocks.clear();
-        sys.local_jacobian(t, y, &mut self.blocks);
+        sys.rhs_and_local_jacobian(t, y, &mut self.f0, &mut self.blocks);
         self.has_ft = sys.time_derivative(t, y, &mut self.ft);
     }
 
