@@ -678,14 +678,19 @@ impl Dynamics {
         if !self.rheology.has_stress() {
             return None;
         }
+        let (p, rheology) = (&self.params, self.rheology.as_ref());
         let (sums, _) = self.stress_sums(pts.x[i], pts.y[i], nb, pts);
-        Some(self.self_jacobian_from_sums(&sums, i, pts, h))
+        let st = sums.map(|s| s.stress(p, rheology, pts.u[i], pts.v[i]));
+        let base = stress_divergence(&st, p.stress_offset);
+        Some(self.self_jacobian_from_sums(&sums, base, i, pts, h))
     }
 
-    /// [`Dynamics::stress_self_jacobian`] from the cell's stress point sums.
+    /// [`Dynamics::stress_self_jacobian`] from the cell's stress point sums and the stress
+    /// divergence `base` they give at the cell's velocity.
     fn self_jacobian_from_sums(
         &self,
         sums: &[StressPointSums; 4],
+        base: [f64; 2],
         i: usize,
         pts: &Points,
         h: f64,
@@ -695,7 +700,6 @@ impl Dynamics {
         let (ui, vi) = (pts.u[i], pts.v[i]);
         let d = p.stress_offset;
         let div = |st: [Stress; 4]| stress_divergence(&st, d);
-        let base = div(sums.map(|s| s.stress(p, rheology, ui, vi)));
         // the cell's own term at each stress point q = r_i + o (offset o, kernel value w)
         let own = self.kernel.w_grad_cross(0.0, 0.0, d);
         let offsets = [[d, 0.0], [-d, 0.0], [0.0, d], [0.0, -d]];
@@ -779,7 +783,7 @@ impl Dynamics {
         let (tm, sums) = self.terms_with_sums(t, i, nb, pts, near_coast);
         (
             self.derivative_from_terms(&tm, i, pts, h),
-            sums.map(|s| self.self_jacobian_from_sums(&s, i, pts, h)),
+            sums.map(|s| self.self_jacobian_from_sums(&s, tm.stress_div, i, pts, h)),
         )
     }
 
