@@ -614,7 +614,7 @@ impl Dynamics {
         pts: &Points,
     ) -> ([StressPointSums; 4], Option<[f64; 3]>) {
         let d = self.params.stress_offset;
-        let offsets = [[d, 0.0], [-d, 0.0], [0.0, d], [0.0, -d]];
+        let offsets = stress_point_offsets(d);
         let mut sums = [StressPointSums::default(); 4];
         let want = SumsWanted {
             correct: self.params.gradient_correction,
@@ -702,7 +702,7 @@ impl Dynamics {
         let div = |st: [Stress; 4]| stress_divergence(&st, d);
         // the cell's own term at each stress point q = r_i + o (offset o, kernel value w)
         let own = self.kernel.w_grad_cross(0.0, 0.0, d);
-        let offsets = [[d, 0.0], [-d, 0.0], [0.0, d], [0.0, -d]];
+        let offsets = stress_point_offsets(d);
         let a = pts.area[i];
         let m = p.rho_ice * h.max(p.h_min);
         // column c of the block: the response to δ in u (c = 0) or v (c = 1)
@@ -867,6 +867,12 @@ impl Dynamics {
             ],
         ]
     }
+}
+
+/// The offsets q − r_i of the stress points E, W, N, S at distance `d`, in the order of
+/// [`Kernel::w_grad_cross`] and [`stress_divergence`].
+fn stress_point_offsets(d: f64) -> [[f64; 2]; 4] {
+    [[d, 0.0], [-d, 0.0], [0.0, d], [0.0, -d]]
 }
 
 /// The four-point stress divergence (σ_E − σ_W)/(2d) + (σ_N − σ_S)/(2d) of the stresses at
