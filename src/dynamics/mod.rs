@@ -1141,6 +1141,15 @@ mod tests {
         crate::scenario::build(cfg).unwrap().dynamics
     }
 
+    /// The packed state (x, y, u, v per cell) of `cells` and the generators `d` builds from it.
+    fn state_of(d: &Dynamics, cells: &Cells) -> (Vec<f64>, Points) {
+        let mut y = vec![];
+        cells.pack(&mut y);
+        let mut pts = Points::default();
+        d.points(cells, &y, &mut pts);
+        (y, pts)
+    }
+
     /// Spec §4.3 magnitudes: |U_g| = 10 m/s → 0.156 N/m²; |ΔU| = 0.1 m/s → 0.056 N/m².
     #[test]
     fn drag_magnitudes_and_turning_direction() {
@@ -1308,10 +1317,7 @@ mod tests {
                 }
             }
             let d = dynamics(&cfg);
-            let mut y = vec![];
-            cells.pack(&mut y);
-            let mut pts = Points::default();
-            d.points(&cells, &y, &mut pts);
+            let (y, pts) = state_of(&d, &cells);
             let nl = NeighbourLists::build(&pts.x, &pts.y, pts.n_cells, 20);
             let mut sources = [0.0; 2];
             let mut sys = CellSystem::new(&d, &mut cells, &nl, &mut sources);
@@ -1341,10 +1347,7 @@ mod tests {
             init.cells.u[i] = 0.12;
             init.cells.v[i] = -0.05;
         }
-        let mut y = vec![];
-        init.cells.pack(&mut y);
-        let mut pts = Points::default();
-        d.points(&init.cells, &y, &mut pts);
+        let (_, pts) = state_of(&d, &init.cells);
         let nl = NeighbourLists::build(&pts.x, &pts.y, pts.n_cells, 20);
         // scale of one stress term: P/(2d) with P ≈ P* h
         let scale = 5000.0 * 2.0 / (2.0 * 25e3);
@@ -1375,10 +1378,7 @@ mod tests {
         let force = |u: [f64; 2]| {
             let mut cells = init.cells.clone();
             (cells.u[k], cells.v[k]) = (u[0], u[1]);
-            let mut y = vec![];
-            cells.pack(&mut y);
-            let mut pts = Points::default();
-            d.points(&cells, &y, &mut pts);
+            let (_, pts) = state_of(d, &cells);
             let nl = NeighbourLists::build(&pts.x, &pts.y, pts.n_cells, nn);
             d.terms(0.0, k, nl.of(k), &pts).stress_div
         };
@@ -1438,10 +1438,7 @@ kind = "zero"
                     let mut cells = init.cells.clone();
                     cells.u[k] += du[0];
                     cells.v[k] += du[1];
-                    let mut y = vec![];
-                    cells.pack(&mut y);
-                    let mut pts = Points::default();
-                    d.points(&cells, &y, &mut pts);
+                    let (_, pts) = state_of(d, &cells);
                     pts
                 };
                 let pts = pts_with([0.0, 0.0]);
@@ -1487,10 +1484,7 @@ kind = "zero"
         }
         let d = &init.dynamics;
         let mut cells = init.cells.clone();
-        let mut y = vec![];
-        cells.pack(&mut y);
-        let mut pts = Points::default();
-        d.points(&cells, &y, &mut pts);
+        let (y, pts) = state_of(d, &cells);
         let nl = NeighbourLists::build(&pts.x, &pts.y, pts.n_cells, 20);
         let mut sources = [0.0; 2];
         let sys = CellSystem::new(d, &mut cells, &nl, &mut sources);
@@ -1557,10 +1551,7 @@ kind = "zero"
         for i in 0..init.cells.len() {
             init.cells.h[i] = 2.0 + g * (init.cells.x[i] - x0);
         }
-        let mut y = vec![];
-        init.cells.pack(&mut y);
-        let mut pts = Points::default();
-        d.points(&init.cells, &y, &mut pts);
+        let (_, pts) = state_of(&d, &init.cells);
         let nl = NeighbourLists::build(&pts.x, &pts.y, pts.n_cells, 20);
         let want = -cfg.physics.p_star * g / 2.0;
         let (mut lo, mut hi) = (f64::MAX, f64::MIN);
