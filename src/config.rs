@@ -13,6 +13,8 @@ use anyhow::{Context, Result, bail};
 use chrono::NaiveDateTime;
 use serde::{Deserialize, Serialize};
 
+use crate::integrate::StepControl;
+
 /// Seconds in a model day.
 pub const DAY_S: f64 = 86_400.0;
 
@@ -219,8 +221,9 @@ pub struct TimeConfig {
     pub neighbour_refresh_s: f64,
     /// Time integrator of positions and velocities.
     pub integrator: IntegratorKind,
-    /// RKF45 step-size controller (`elementary`, the classic 0.9 E^{−1/5}, or `pi`).
-    pub step_control: crate::integrate::StepControl,
+    /// Step-size controller of RKF45 and ROS2 (`elementary`, the classic 0.9 E^{−1/k} with
+    /// k = 5 for RKF45 and 2 for ROS2, or `pi`, Gustafsson's proportional-integral one).
+    pub step_control: StepControl,
     /// What ROS2 treats implicitly in each cell's 2 × 2 velocity block: `drag` (the water
     /// drag and any nudging) or `drag-and-stress` (and the cell's own stress self-coupling
     /// where it damps).
@@ -271,7 +274,7 @@ impl Default for TimeConfig {
             max_substeps: 20_000,
             neighbour_refresh_s: DAY_S,
             integrator: IntegratorKind::Rkf45,
-            step_control: crate::integrate::StepControl::Elementary,
+            step_control: StepControl::Elementary,
             ros2_jacobian: Ros2Jacobian::Drag,
         }
     }
@@ -1198,6 +1201,12 @@ impl Config {
         if t.max_substeps == 0 {
             bail!("config key `time.max_substeps` must be at least 1");
         }
+        if t.integrator == IntegratorKind::Rkc && t.step_control != StepControl::Elementary {
+            bail!(
+                "config key `time.step_control` = \"pi\" applies to `time.integrator` = \"rkf45\" \
+                 or \"ros2\"; the RKC integrator has its own controller"
+            );
+        }
         let start = parse_time(&t.start).context("config key `time.start`")?;
         let end = parse_time(&t.end).context("config key `time.end`")?;
         if end < start {
@@ -1665,6 +1674,18 @@ mod tests {
         let e = Config::from_toml_str("[time]\ntol_position_m = -1.0\n", &[]).unwrap_err();
         let msg = format!("{e:#}");
         assert!(msg.contains("time.tol_position_m"), "{msg}");
+    }
+
+    #[test]
+    fn a_pi_controller_for_rkc_is_refused_by_name() {
+        let toml = "[time]\nintegrator = \"rkc\"\nstep_control = \"pi\"\n";
+        let msg = format!("{:#}", Config::from_toml_str(toml, &[]).unwrap_err());
+        assert!(
+            msg.contains("time.step_control") && msg.contains("RKC"),
+            "{msg}"
+        );
+        let toml = "[time]\nintegrator = \"ros2\"\nstep_control = \"pi\"\n";
+        assert!(Config::from_toml_str(toml, &[]).is_ok());
     }
 
     #[test]

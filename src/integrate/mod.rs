@@ -226,8 +226,10 @@ impl Default for Rkf45Options {
     }
 }
 
-/// Step-size controller of [`Rkf45`]. Both accept a step only when every component's error is
-/// within its tolerance (E ≤ 1); they differ only in the next step they propose.
+/// Step-size controller of [`Rkf45`] and [`ros2::Ros2`]. Both accept a step only when every
+/// component's error is within its tolerance (E ≤ 1); they differ only in the next step they
+/// propose. The exponents below are RKF45's (error estimate of order k = 5); ROS2's estimate
+/// is of order k = 2, and each 1/5 becomes 1/2.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum StepControl {
@@ -239,6 +241,14 @@ pub enum StepControl {
     /// E_prev is the previous accepted step's ratio. Where stability limits the step, it damps
     /// the accept–reject cycle of the elementary controller. Rejections act as the elementary.
     Pi,
+}
+
+/// The PI controller's factor s of the next step h ← s h after an accepted step with error
+/// ratio `e`, where `e_prev` is the previous accepted step's: s = 0.9 e^{−ki} e_prev^{kp}, within
+/// [0.2, 5]. For an error estimate of order k (local error ∝ h^k) Gustafsson's exponents are
+/// ki = 0.7/k and kp = 0.4/k.
+pub(crate) fn pi_factor(e: f64, e_prev: f64, ki: f64, kp: f64) -> f64 {
+    (0.9 * e.max(1e-10).powf(-ki) * e_prev.powf(kp)).clamp(0.2, 5.0)
 }
 
 /// Step statistics accumulated over one or more calls of [`Rkf45::integrate`].
@@ -620,10 +630,7 @@ impl Rkf45 {
                 let mut s = match self.opts.control {
                     StepControl::Elementary if e_ratio > E_ACCEPT_CEIL => 0.9 * e_ratio.powf(-0.2),
                     StepControl::Elementary => 5.0,
-                    StepControl::Pi => {
-                        let e = e_ratio.max(1e-10);
-                        (0.9 * e.powf(-0.14) * self.e_prev.powf(0.08)).clamp(0.2, 5.0)
-                    }
+                    StepControl::Pi => pi_factor(e_ratio, self.e_prev, 0.14, 0.08),
                 };
                 self.e_prev = e_ratio.max(1e-4);
                 if rejected_since_accept {

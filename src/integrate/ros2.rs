@@ -27,14 +27,16 @@
 //! part J describes exactly. Two rhs evaluations per step. The local error estimate is the
 //! difference to the embedded first-order solution yₙ + h k₁, i.e. (h/2)(k₁ + k₂), tested against
 //! the same per-component absolute tolerances as RKF45's (a conservative estimate: it is the
-//! first-order solution's error), with the step controller h ← 0.9 E^{−1/2} h within [0.2, 5].
+//! first-order solution's error), with the step controller h ← 0.9 E^{−1/2} h within [0.2, 5]
+//! ([`StepControl::Elementary`]) or Gustafsson's PI controller with the exponents of an order-2
+//! estimate, h ← 0.9 E^{−0.35} E_prev^{0.2} h ([`StepControl::Pi`]).
 //!
 //! The calling contract (exact arrival at `tout`, `accepted` callback, [`StepStats`],
 //! [`IntegrateError`] guards) is that of [`super::Rkf45::integrate`].
 
 use super::{
-    IntegrateError, OdeSystem, StepStats, check_inputs, error_ratio, notify_accepted, plan_step,
-    underflow,
+    IntegrateError, OdeSystem, StepControl, StepStats, check_inputs, error_ratio, notify_accepted,
+    pi_factor, plan_step, underflow,
 };
 
 /// γ = 1 + 1/√2 of ROS2.
@@ -60,6 +62,8 @@ pub struct Ros2Options {
     /// Maximum number of step attempts (accepted + rejected) per call of [`Ros2::integrate`]
     /// (default 20000).
     pub max_substeps: usize,
+    /// How the next step size follows from the error ratios (default: elementary).
+    pub control: StepControl,
 }
 
 impl Default for Ros2Options {
@@ -68,6 +72,7 @@ impl Default for Ros2Options {
             h_initial: 600.0,
             h_min: 1.0,
             max_substeps: 20000,
+            control: StepControl::Elementary,
         }
     }
 }
@@ -84,6 +89,8 @@ pub struct Ros2 {
     ft: Vec<f64>,
     has_ft: bool,
     blocks: Vec<Block2>,
+    /// Error ratio of the last accepted step (for [`StepControl::Pi`]).
+    e_prev: f64,
 }
 
 impl Ros2 {
@@ -99,6 +106,7 @@ impl Ros2 {
             ft: Vec::new(),
             has_ft: false,
             blocks: Vec::new(),
+            e_prev: 1.0,
         }
     }
 
@@ -115,6 +123,17 @@ impl Ros2 {
     /// Override the current proposed step size (e.g. after a restart).
     pub fn set_h(&mut self, h: f64) {
         self.h = h;
+    }
+
+    /// The controller's memory between calls: the proposed step size and the last accepted
+    /// step's error ratio (for checkpoints).
+    pub fn controller_state(&self) -> [f64; 2] {
+        [self.h, self.e_prev]
+    }
+
+    /// Restore [`Ros2::controller_state`].
+    pub fn set_controller_state(&mut self, s: [f64; 2]) {
+        [self.h, self.e_prev] = s;
     }
 
     fn resize(&mut self, n: usize) {
@@ -267,11 +286,14 @@ impl Ros2 {
                 t = if last { tout } else { t + h };
                 stats.accepted += 1;
                 stats.substeps.push(h);
-                let mut s = if e_ratio > 0.0 {
-                    (0.9 / e_ratio.sqrt()).clamp(0.2, 5.0)
-                } else {
-                    5.0
+                let mut s = match self.opts.control {
+                    StepControl::Elementary if e_ratio > 0.0 => {
+                        (0.9 / e_ratio.sqrt()).clamp(0.2, 5.0)
+                    }
+                    StepControl::Elementary => 5.0,
+                    StepControl::Pi => pi_factor(e_ratio, self.e_prev, 0.35, 0.2),
                 };
+                self.e_prev = e_ratio.max(1e-4);
                 if rejected_since_accept {
                     s = s.min(1.0);
                 }
@@ -389,6 +411,37 @@ mod tests {
         let (_, med, _) = explicit.min_median_max().unwrap();
         assert!(med < 2.5 / lambda, "median step {med} s");
         assert!(explicit.accepted > 4 * stats.accepted);
+    }
+
+    /// `time.step_control = "pi"` reaches ROS2 too (it had been RKF45's only): the PI
+    /// controller picks other steps than the elementary one and meets the same tolerance on the
+    /// inertial oscillation.
+    #[test]
+    fn ros2_pi_control_takes_its_own_steps_and_meets_the_tolerance() {
+        let s0 = [0.0, 0.0, 0.1, 0.0];
+        let mut sys = InertialJ(Inertial::new());
+        let ex = sys.0.exact(s0, 43200.0);
+        let mut run = |control| {
+            let mut r = Ros2::new(Ros2Options {
+                control,
+                ..Default::default()
+            });
+            let (mut y, mut stats) = (s0, StepStats::default());
+            let tol = [25.0, 25.0, 1e-4, 1e-4];
+            r.integrate(&mut sys, 0.0, 43200.0, &mut y, &tol, &mut stats)
+                .unwrap();
+            let ex_x = (y[0] - ex[0]).abs().max((y[1] - ex[1]).abs());
+            let ex_u = (y[2] - ex[2]).abs().max((y[3] - ex[3]).abs());
+            assert!(ex_x < 250.0 && ex_u < 1e-3, "{control:?}: {y:?} vs {ex:?}");
+            assert_eq!(r.controller_state()[0], r.h());
+            stats
+        };
+        let (el, pi) = (run(StepControl::Elementary), run(StepControl::Pi));
+        eprintln!(
+            "inertial oscillation: elementary {} accepted {} rejected, PI {} / {}",
+            el.accepted, el.rejected, pi.accepted, pi.rejected
+        );
+        assert_ne!(el.substeps, pi.substeps);
     }
 
     struct ProtheroRobinson {

@@ -59,7 +59,7 @@ impl Simulation {
     pub fn checkpoint(&self, cells_start: usize, volume_start: f64) -> Result<Checkpoint> {
         let controller = match &self.rk {
             Integrator::Rkf45(rk) => rk.controller_state(),
-            Integrator::Ros2(r) => [r.h(), 1.0],
+            Integrator::Ros2(r) => r.controller_state(),
             Integrator::Rkc(_) => bail!(
                 "checkpoints need `time.integrator = \"rkf45\"` or \"ros2\": the RKC integrator's spectral \
                  estimate is not saved"
@@ -104,7 +104,7 @@ impl Simulation {
         }
         match &mut sim.rk {
             Integrator::Rkf45(rk) => rk.set_controller_state(ck.controller),
-            Integrator::Ros2(r) => r.set_h(ck.controller[0]),
+            Integrator::Ros2(r) => r.set_controller_state(ck.controller),
             Integrator::Rkc(_) => {
                 bail!("checkpoints need `time.integrator = \"rkf45\"` or \"ros2\"")
             }

@@ -244,6 +244,7 @@ impl Simulation {
                 h_initial: t.initial_substep_s,
                 h_min: t.min_substep_s,
                 max_substeps: t.max_substeps,
+                control: t.step_control,
             })),
         };
         let duration = cfg.duration_s();
