@@ -17,8 +17,13 @@ pub const LATTICE_SIDES: [usize; 4] = [26, 51, 100, 200];
 
 /// Median wall time of one rhs evaluation of `sim` over `n` evaluations, in ns per cell.
 pub fn rhs_ns_per_cell(sim: &mut Simulation, n: usize) -> f64 {
+    median_ns_per_cell(rhs_seconds(sim, n), sim.cells.len())
+}
+
+/// Wall times of `n` rhs evaluations of `sim` (after one to warm the buffers), seconds.
+fn rhs_seconds(sim: &mut Simulation, n: usize) -> Vec<f64> {
     let mut d = Vec::new();
-    let mut times: Vec<f64> = sim.with_rhs(|rhs| {
+    sim.with_rhs(|rhs| {
         rhs(&mut d); // warm the buffers
         (0..n.max(1))
             .map(|_| {
@@ -27,9 +32,38 @@ pub fn rhs_ns_per_cell(sim: &mut Simulation, n: usize) -> f64 {
                 t.elapsed().as_secs_f64()
             })
             .collect()
-    });
+    })
+}
+
+fn median_ns_per_cell(mut times: Vec<f64>, cells: usize) -> f64 {
     times.sort_by(f64::total_cmp);
-    times[times.len() / 2] * 1e9 / sim.cells.len().max(1) as f64
+    times[times.len() / 2] * 1e9 / cells.max(1) as f64
+}
+
+/// Rounds over the lattices in [`lattice_rhs_ns_per_cell`]: each lattice's evaluations are
+/// spread over the whole measurement, so a drift of the machine's speed (this VM's drifts
+/// 2–3× within minutes) does not land on one lattice.
+const LATTICE_ROUNDS: usize = 8;
+
+/// The median rhs cost in ns per cell of each box lattice of [`LATTICE_SIDES`], with the
+/// lattices' evaluations interleaved in [`LATTICE_ROUNDS`] rounds.
+pub fn lattice_rhs_ns_per_cell() -> Result<Vec<(usize, f64)>> {
+    let mut sims = LATTICE_SIDES
+        .iter()
+        .map(|&n| Simulation::new(scenario::box_lattice(n, 0.5)?))
+        .collect::<Result<Vec<_>>>()?;
+    let mut samples = vec![Vec::new(); sims.len()];
+    for _ in 0..LATTICE_ROUNDS {
+        for (sim, out) in sims.iter_mut().zip(&mut samples) {
+            let reps = (2_000_000 / sim.cells.len() / LATTICE_ROUNDS).clamp(2, 25);
+            out.extend(rhs_seconds(sim, reps));
+        }
+    }
+    Ok(sims
+        .iter()
+        .zip(samples)
+        .map(|(sim, t)| (sim.cells.len(), median_ns_per_cell(t, sim.cells.len())))
+        .collect())
 }
 
 /// Run the benchmark: `days` of `case` (a scenario name or file; `sphice bench` uses
@@ -58,13 +92,8 @@ pub fn run(
     let rhs = sim.stats.rhs_evals as f64;
     let mut scaling = vec![];
     if lattices {
-        for n in LATTICE_SIDES {
-            let mut s = Simulation::new(scenario::box_lattice(n, 0.5)?)?;
-            let reps = (2_000_000 / (n * n)).clamp(10, 200);
-            scaling.push(json!({
-                "cells": s.cells.len(),
-                "rhs_ns_per_cell": rhs_ns_per_cell(&mut s, reps),
-            }));
+        for (cells, ns) in lattice_rhs_ns_per_cell()? {
+            scaling.push(json!({ "cells": cells, "rhs_ns_per_cell": ns }));
         }
     }
     Ok(json!({

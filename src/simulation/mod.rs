@@ -325,7 +325,8 @@ impl Simulation {
 
     /// One right-hand-side evaluation of the cell system at the present state and time, into
     /// `dydt` (x, y, u, v derivatives per cell), as a sub-step of the integrator makes it
-    /// (for benchmarks and diagnostics; the state is not changed).
+    /// (for benchmarks and diagnostics; the state is not changed, but a simulation that has
+    /// not stepped yet gets its neighbour lists, as its first full step would build them).
     pub fn evaluate_rhs(&mut self, dydt: &mut Vec<f64>) {
         self.with_rhs(|rhs| rhs(dydt));
     }
@@ -333,8 +334,12 @@ impl Simulation {
     /// Hand `f` an evaluator of the right-hand side at the present state and time (as
     /// [`Simulation::evaluate_rhs`]), with the cell system set up once: its coastal clearances,
     /// which a run computes once per full step, are then not part of each evaluation, so
-    /// repeated calls time the rhs alone (benchmarks).
+    /// repeated calls time the rhs alone (benchmarks). Without neighbour lists yet (a new
+    /// simulation) they are built first: the SPH sums are most of the rhs's cost.
     pub fn with_rhs<R>(&mut self, f: impl FnOnce(&mut dyn FnMut(&mut Vec<f64>)) -> R) -> R {
+        if self.last_rebuild.is_none() {
+            self.rebuild_neighbours();
+        }
         self.cells.pack(&mut self.y);
         let mut sources = [0.0; 2];
         let n = self.cells.len();
@@ -1426,6 +1431,28 @@ pub fn run_to_dir_with(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// `sphice bench` and `cargo bench` timed the rhs of a simulation that had not stepped:
+    /// its neighbour lists were empty, so the SPH sums, most of the cost, were left out (the
+    /// 25-km Arctic case measured 440 ns per cell against 2–4 µs in the run). The rhs of a
+    /// new simulation now equals the one with its lists built.
+    #[test]
+    fn regression_the_rhs_of_a_new_simulation_had_no_neighbour_sums() {
+        let cfg = crate::scenario::box_lattice(8, 0.5).unwrap();
+        let (mut fresh, mut built) = (
+            Simulation::new(cfg.clone()).unwrap(),
+            Simulation::new(cfg).unwrap(),
+        );
+        built.rebuild_neighbours();
+        let (mut a, mut b) = (Vec::new(), Vec::new());
+        fresh.evaluate_rhs(&mut a);
+        built.evaluate_rhs(&mut b);
+        assert_eq!(a, b);
+        assert_eq!(fresh.neighbours().len(), fresh.cells.len());
+        assert!(fresh.neighbours().of(0).len() > 1);
+        // the edge cells feel the stress of the pack's free edge (P_r = P): the sums matter
+        assert!(b.chunks(4).any(|d| d[2] != 0.0 || d[3] != 0.0));
+    }
 
     /// Removal at the thresholds of SPEC §9: h ≤ 1e-3 m or A ≤ 1e-3 goes, its remaining ice is
     /// booked as melted, and the rest of the pack (ids, state, origins) is untouched.
