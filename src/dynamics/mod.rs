@@ -1117,7 +1117,7 @@ impl OdeSystem for CellSystem<'_> {
             self.volume_sources[1] += area_new * (c.h[i] - h_unclipped);
             if !(c.h[i].is_finite() && c.conc[i].is_finite() && c.area[i].is_finite()) {
                 return Err(format!(
-                    "cell {} has non-finite ice state (h = {}, A = {}, area = {}) at t = {} s",
+                    "cell {} has non-finite ice state (h = {:.4e} m, A = {:.4e}, area = {:.4e} m²) at t = {:.1} s",
                     c.id[i],
                     c.h[i],
                     c.conc[i],

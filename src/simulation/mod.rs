@@ -414,7 +414,10 @@ impl Simulation {
                 }
             }
         }
-        {
+        // The accepted sub-steps advance h, A and area in place: a failed step puts the cells
+        // back, so the crash state is the last good full step's (and finite).
+        let before = self.cells.clone();
+        let integrated = {
             let mut sys = CellSystem::new(
                 &self.dynamics,
                 &mut self.cells,
@@ -446,7 +449,11 @@ impl Simulation {
                         t0,
                         t0 / crate::config::DAY_S
                     ))
-                })?;
+                })
+        };
+        if let Err(e) = integrated {
+            self.cells = before;
+            return Err(e);
         }
         self.cells.unpack(&self.y);
         self.t = t0 + dt;
@@ -1452,6 +1459,33 @@ mod tests {
         assert!(fresh.neighbours().of(0).len() > 1);
         // the edge cells feel the stress of the pack's free edge (P_r = P): the sums matter
         assert!(b.chunks(4).any(|d| d[2] != 0.0 || d[3] != 0.0));
+    }
+
+    /// A 25-km Arctic run (issue 9) failed inside a full step with a cell's area at infinity,
+    /// and its crash state could not be written: the accepted sub-steps had already advanced
+    /// h, A and area in place. A failed full step now leaves the cells as they were at its
+    /// start.
+    #[test]
+    fn regression_a_failed_full_step_left_its_cells_half_advanced() {
+        let cfg = crate::scenario::load(
+            "free-drift",
+            &[
+                "thermo.sources=\"growth-table\"".into(),
+                "time.start=\"2001-01-01\"".into(),
+                "time.end=\"2001-01-05\"".into(),
+                "time.max_substeps=3".into(),
+            ],
+        )
+        .unwrap();
+        let mut sim = Simulation::new(cfg).unwrap();
+        let before = sim.cells.clone();
+        let e = sim.full_step().unwrap_err();
+        assert!(
+            format!("{e:#}").contains("failed in the full step"),
+            "{e:#}"
+        );
+        assert!(sim.cells == before, "a failed full step changed the cells");
+        assert_eq!(sim.t, 0.0);
     }
 
     /// Removal at the thresholds of SPEC §9: h ≤ 1e-3 m or A ≤ 1e-3 goes, its remaining ice is
