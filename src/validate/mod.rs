@@ -25,7 +25,8 @@ use stats::{C, Fit, Pair, Stats, complex_fit};
 pub struct Options {
     /// SPH length scale of the interpolation to the buoys, m (100 km).
     pub length_m: f64,
-    /// Model cells in the interpolation (20).
+    /// Model cells in the interpolation (20 at the paper's 100-km spacing; see
+    /// [`Options::for_spacing`]).
     pub neighbours: usize,
     /// Bin size of the binned statistics, m (160 km).
     pub bin_m: f64,
@@ -46,6 +47,25 @@ impl Default for Options {
         }
     }
 }
+
+impl Options {
+    /// The options for a run at cell spacing `dx_m`. SPEC §10's 20 nearest cells are those of
+    /// the paper's 100-km lattice: they reach 2.5L, where the kernel's weight has fallen to
+    /// e^−6. At a finer spacing the same 20 cells reach only 2.5Δx, and the un-normalised sum
+    /// loses the rest of the kernel (at 25 km it returned 0.33 of a uniform flow, and the
+    /// 25-km run scored a −56 % speed bias). So the count grows as (100 km/Δx)², never
+    /// below the configured one; at 100 km it is unchanged.
+    pub fn for_spacing(self, dx_m: f64) -> Options {
+        let scaled = (self.neighbours as f64 * (REFERENCE_SPACING_M / dx_m).powi(2)).round();
+        Options {
+            neighbours: self.neighbours.max(scaled as usize),
+            ..self
+        }
+    }
+}
+
+/// The cell spacing SPEC §10's interpolation was written for (the paper's 100 km), m.
+pub const REFERENCE_SPACING_M: f64 = 100e3;
 
 /// The seasons of the report: winter October–May, summer June–September. The paper gives no
 /// definition; its 1993–97 split, N = 28 239 winter to 14 314 summer, is 8 months to 4.
@@ -638,6 +658,7 @@ pub fn validate_dir_with(
     use anyhow::Context;
     let cfg = crate::config::Config::load(&dir.join("config.toml"), &[])
         .with_context(|| format!("{} is not a run directory", dir.display()))?;
+    let opts = &opts.for_spacing(cfg.grid.dx_m);
     let traj = Trajectories::read(&dir.join("trajectories.nc"))?;
     let (records, source) = match buoys {
         Some(paths) => (
@@ -897,5 +918,36 @@ mod tests {
         assert!((u[1] / -0.05 - u[0] / 0.1).abs() < 1e-12);
         // farther than L from every cell: excluded
         assert!(interpolate(&day, [1200e3, 0.0], &k, 20).is_none());
+    }
+
+    /// The 25-km Arctic run (issue 9) scored a −56 % speed bias: its 20 nearest cells covered
+    /// a third of the 100-km kernel. With the count scaled to the spacing the gain is the
+    /// 100-km lattice's again.
+    #[test]
+    fn regression_the_interpolation_to_the_buoys_lost_most_of_its_kernel_at_25_km() {
+        let mut day = ModelDay::default();
+        for i in -40..=40 {
+            for j in -40..=40 {
+                day.xy.push([i as f64 * 25e3, j as f64 * 25e3]);
+                day.vel.push([0.1, -0.05]);
+                day.area.push(625e6);
+                day.h.push(2.0);
+                day.a.push(1.0);
+            }
+        }
+        let opts = Options::default();
+        let k = Gaussian::new(KernelKind::Gaussian, opts.length_m);
+        let p = [30e3, -45e3];
+        let gain = |n: usize| interpolate(&day, p, &k, n).unwrap()[0] / 0.1;
+        assert!(gain(opts.neighbours) < 0.4, "{}", gain(opts.neighbours));
+        let fine = opts.for_spacing(25e3);
+        assert_eq!(fine.neighbours, 320);
+        assert!(
+            (gain(fine.neighbours) - 1.0).abs() < 0.01,
+            "{}",
+            gain(fine.neighbours)
+        );
+        assert_eq!(opts.for_spacing(100e3), opts);
+        assert_eq!(opts.for_spacing(300e3), opts);
     }
 }
