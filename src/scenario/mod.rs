@@ -384,6 +384,30 @@ mod tests {
         assert_eq!(c, a);
     }
 
+    /// The 25-km scenario is the fast one at 25 km with the interpolated stress reference,
+    /// ROS2's stress blocks, the conserving Voronoi areas and a shorter shortest sub-step, and
+    /// nothing else.
+    #[test]
+    fn the_25_km_scenario_is_the_fast_one_with_these_overrides() {
+        let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/");
+        let mut c = load(&format!("{dir}arctic-2024-25km.toml"), &[]).unwrap();
+        let sets = [
+            "grid.nx=241",
+            "grid.ny=241",
+            "grid.dx_m=25000.0",
+            "sph.stress_ref=\"interpolated\"",
+            "time.ros2_jacobian=\"drag-and-stress\"",
+            "cells.areas=\"voronoi-conserving\"",
+            "time.min_substep_s=0.05",
+        ];
+        let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+        let f = load(&format!("{dir}arctic-2024-fast.toml"), &sets).unwrap();
+        assert_eq!(c.grid.dx_m, 25_000.0);
+        assert_eq!(c.cells.areas, crate::config::AreaUpdate::VoronoiConserving);
+        c.scenario = f.scenario.clone();
+        assert_eq!(c, f);
+    }
+
     #[test]
     fn unknown_scenario_lists_builtins() {
         let e = load("no-such-scenario", &[]).err().unwrap();
