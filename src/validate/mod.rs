@@ -898,20 +898,26 @@ mod tests {
         assert_eq!(s, [6, 7, 8, 9]);
     }
 
-    #[test]
-    fn interpolation_of_a_uniform_lattice_flow_has_unit_gain() {
-        // cells on a 100-km lattice all moving at (0.1, −0.05): the un-normalised SPH sum at
-        // L = 100 km returns the flow to the kernel's lattice gain (0.99+)
+    /// A day of (2n + 1)² cells at spacing `dx` around the origin, all moving at (0.1, −0.05).
+    fn uniform_flow_lattice(n: i32, dx: f64) -> ModelDay {
         let mut day = ModelDay::default();
-        for i in -10..=10 {
-            for j in -10..=10 {
-                day.xy.push([i as f64 * 100e3, j as f64 * 100e3]);
+        for i in -n..=n {
+            for j in -n..=n {
+                day.xy.push([i as f64 * dx, j as f64 * dx]);
                 day.vel.push([0.1, -0.05]);
-                day.area.push(1e10);
+                day.area.push(dx * dx);
                 day.h.push(2.0);
                 day.a.push(1.0);
             }
         }
+        day
+    }
+
+    #[test]
+    fn interpolation_of_a_uniform_lattice_flow_has_unit_gain() {
+        // cells on a 100-km lattice all moving at (0.1, −0.05): the un-normalised SPH sum at
+        // L = 100 km returns the flow to the kernel's lattice gain (0.99+)
+        let day = uniform_flow_lattice(10, 100e3);
         let k = Gaussian::new(KernelKind::Gaussian, 100e3);
         let u = interpolate(&day, [30e3, -45e3], &k, 20).unwrap();
         assert!((u[0] / 0.1 - 1.0).abs() < 0.01, "gain {}", u[0] / 0.1);
@@ -925,16 +931,7 @@ mod tests {
     /// 100-km lattice's again.
     #[test]
     fn regression_the_interpolation_to_the_buoys_lost_most_of_its_kernel_at_25_km() {
-        let mut day = ModelDay::default();
-        for i in -40..=40 {
-            for j in -40..=40 {
-                day.xy.push([i as f64 * 25e3, j as f64 * 25e3]);
-                day.vel.push([0.1, -0.05]);
-                day.area.push(625e6);
-                day.h.push(2.0);
-                day.a.push(1.0);
-            }
-        }
+        let day = uniform_flow_lattice(40, 25e3);
         let opts = Options::default();
         let k = Gaussian::new(KernelKind::Gaussian, opts.length_m);
         let p = [30e3, -45e3];
