@@ -384,9 +384,8 @@ mod tests {
         assert_eq!(c, a);
     }
 
-    /// The 25-km scenario is the fast one at 25 km with the interpolated stress reference,
-    /// ROS2's stress blocks, the conserving Voronoi areas and a shorter shortest sub-step, and
-    /// nothing else.
+    /// The 25-km scenario is the fast one at 25 km with ROS2's stress blocks and the
+    /// conserving Voronoi areas, and nothing else (the paper's parent stress reference).
     #[test]
     fn the_25_km_scenario_is_the_fast_one_with_these_overrides() {
         let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/");
@@ -395,15 +394,14 @@ mod tests {
             "grid.nx=241",
             "grid.ny=241",
             "grid.dx_m=25000.0",
-            "sph.stress_ref=\"interpolated\"",
             "time.ros2_jacobian=\"drag-and-stress\"",
             "cells.areas=\"voronoi-conserving\"",
-            "time.min_substep_s=0.05",
         ];
         let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
         let f = load(&format!("{dir}arctic-2024-fast.toml"), &sets).unwrap();
         assert_eq!(c.grid.dx_m, 25_000.0);
         assert_eq!(c.cells.areas, crate::config::AreaUpdate::VoronoiConserving);
+        assert_eq!(c.sph.stress_ref, crate::config::StressRefKind::Parent);
         c.scenario = f.scenario.clone();
         assert_eq!(c, f);
     }
