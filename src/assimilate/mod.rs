@@ -39,9 +39,8 @@
 //! exactly those; a configuration that lists `withheld_ids` itself uses that list.
 
 use std::collections::{BTreeSet, HashMap};
-use std::path::PathBuf;
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use chrono::NaiveDateTime;
 use serde::{Deserialize, Serialize};
 
@@ -139,23 +138,6 @@ impl Split {
             .binary_search_by(|x| x.as_str().cmp(id))
             .is_ok()
     }
-}
-
-/// Read the buoys of `assimilate.buoys`: `builtin:iabp-2024h1`, a prepared file, or raw IABP
-/// files and directories separated by `;`.
-pub fn load_buoys(spec: &str) -> Result<Vec<BuoyRecord>> {
-    let paths: Vec<PathBuf> = spec
-        .split(';')
-        .map(str::trim)
-        .filter(|s| !s.is_empty())
-        .map(PathBuf::from)
-        .collect();
-    anyhow::ensure!(
-        !paths.is_empty(),
-        "config key `assimilate.buoys` is empty: give builtin:iabp-2024h1, a prepared buoy file or IABP files"
-    );
-    crate::io::iabp::load_records(&paths)
-        .with_context(|| format!("config key `assimilate.buoys` = {spec}"))
 }
 
 /// One buoy's usable fixes in model time (s since the run start) and plane position (m).
@@ -446,7 +428,7 @@ impl Assimilation {
         if a.mode == AssimilateMode::None {
             return Ok(None);
         }
-        let records = load_buoys(&a.buoys)?;
+        let records = crate::io::iabp::read_records_of_key(&a.buoys, "assimilate.buoys")?;
         Ok(Some(Self::from_records(cfg, &records)))
     }
 

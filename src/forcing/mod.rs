@@ -145,21 +145,9 @@ pub enum Role {
     Ocean,
 }
 
-/// The built-in 12-hourly IABP records, Jan–Jun 2024 (`sphice prep iabp`).
-pub const BUILTIN_IABP_2024H1: &str = include_str!("../../assets/iabp_2024h1.csv");
-
 /// The committed Levitus geostrophic surface currents on a 50-km plane grid
 /// (`sphice prep currents`).
 pub const BUILTIN_LEVITUS_CURRENTS: &str = include_str!("../../assets/levitus_currents_50km.csv");
-
-/// Load the buoy records named by `forcing.buoys`.
-pub fn load_buoys(spec: &str) -> Result<Vec<crate::io::iabp::BuoyRecord>> {
-    if spec == "builtin:iabp-2024h1" {
-        return crate::io::iabp::parse_prepared(BUILTIN_IABP_2024H1, "builtin:iabp-2024h1");
-    }
-    crate::io::iabp::read_prepared(std::path::Path::new(spec))
-        .with_context(|| format!("config key `forcing.buoys` = {spec}"))
-}
 
 /// The SLP-analysis grid: the domain polygon's bounding box plus 300 km, or ±3500 km.
 pub fn slp_grid(cfg: &Config, spacing: f64) -> slp::GridSpec {
@@ -200,7 +188,7 @@ fn buoy_analysis(
 /// The 2-m air temperature (°C, first component) for the air-temperature thermodynamics: the
 /// buoys' `iTa_2m` in `forcing.buoys`, analysed every 12 h on a 100-km grid.
 pub fn air_temperature(cfg: &Config) -> Result<Box<dyn VectorField>> {
-    let records = load_buoys(&cfg.forcing.buoys)?;
+    let records = crate::io::iabp::read_records_of_key(&cfg.forcing.buoys, "forcing.buoys")?;
     // the pressure analysis's default smoothing and buoy count
     let analysis = buoy_analysis(
         cfg,
@@ -243,7 +231,8 @@ pub fn from_config(
             },
             _,
         ) => {
-            let records = load_buoys(&cfg.forcing.buoys)?;
+            let records =
+                crate::io::iabp::read_records_of_key(&cfg.forcing.buoys, "forcing.buoys")?;
             let source = if source == "bp" {
                 slp::PressureSource::Barometer
             } else {

@@ -368,7 +368,7 @@ pub fn grid_daily(
     length: Option<f64>,
 ) -> Result<GridFields> {
     let mut out = grid_run(cfg, basin, traj, spacing, length, &[])?;
-    let days = crate::validate::model_days(traj);
+    let days = crate::io::daily::model_days(traj);
     ensure!(
         !days.is_empty(),
         "the run has no whole day from 00 UTC to 00 UTC: no daily fields"

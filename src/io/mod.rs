@@ -5,6 +5,7 @@
 //! output file behind: data goes to a hidden temporary sibling first, is
 //! fsynced, and is then renamed over the target.
 
+pub mod daily;
 pub mod iabp;
 pub mod icesat;
 pub mod limits;

@@ -12,7 +12,6 @@
 mod domain;
 pub mod inputs;
 pub mod maps;
-pub mod validation;
 
 use std::ops::Range;
 use std::path::{Path, PathBuf};
@@ -52,7 +51,7 @@ fn lonlat_to_xy(lon: f64, lat: f64) -> (f64, f64) {
 
 /// Converts a plotters drawing error (whose error types are neither `Send`
 /// nor `'static` in general) into an anyhow error.
-fn draw_err(err: impl std::fmt::Display) -> anyhow::Error {
+pub fn draw_err(err: impl std::fmt::Display) -> anyhow::Error {
     anyhow!("drawing failed: {err}")
 }
 

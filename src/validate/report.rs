@@ -6,10 +6,10 @@ use std::path::Path;
 
 use anyhow::Result;
 
+use super::figures::{BuoyMap, DailySeries, SpeedScatter};
 use super::stats::Stats;
 use super::{Matched, Validation};
 use crate::io::{write_atomic, write_json};
-use crate::plot::validation::{BuoyMap, DailySeries, SpeedScatter};
 use crate::plot::{Geography, render_to_file};
 
 /// The paper's numbers (SPEC §10): 1993–97 run, and 1998 (Table 2 standard case).

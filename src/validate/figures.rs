@@ -5,8 +5,8 @@ use anyhow::Result;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use super::{FONT, Figure, Geography, MapFrame, draw_err, draw_geography, km};
-use crate::validate::{DailyRow, Matched};
+use super::{DailyRow, Matched};
+use crate::plot::{FONT, Figure, Geography, MapFrame, draw_err, draw_geography, km};
 
 /// Scatter of daily model speed against buoy speed with the 1:1 line.
 pub struct SpeedScatter<'a> {
@@ -207,9 +207,9 @@ impl Figure for BuoyMap<'_> {
             .map_err(draw_err)?;
         let extent = match self.geography {
             Some(g) => g.domain_extent(),
-            None => {
-                super::inputs::extent(self.matched.iter().map(|m| (m.buoy.xy[0], m.buoy.xy[1])))
-            }
+            None => crate::plot::inputs::extent(
+                self.matched.iter().map(|m| (m.buoy.xy[0], m.buoy.xy[1])),
+            ),
         };
         let frame = MapFrame::new(extent, 0.03, 14.0);
         let mut chart = frame.build(&body)?;
@@ -237,7 +237,7 @@ impl Figure for BuoyMap<'_> {
                 .label(MONTHS[month])
                 .legend(move |(x, y)| Circle::new((x + 8, y), 4, c.filled()));
         }
-        super::draw_legend(&mut chart)
+        crate::plot::draw_legend(&mut chart)
     }
 }
 
