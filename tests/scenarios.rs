@@ -76,12 +76,12 @@ fn a_run_writes_its_outputs_and_is_reproducible() {
     let again = sphice::config::Config::load(&dir.join("a/config.toml"), &[]).unwrap();
     assert_eq!(again, cfg);
     let s2 = run_to_dir(again, &dir.join("b"), "test", &mut []).unwrap();
-    assert_eq!(s1["substeps_accepted"], s2["substeps_accepted"]);
+    assert_eq!(s1.substeps_accepted, s2.substeps_accepted);
     // the cell count per full step: two half days, no cell lost on the open f-plane
-    assert_eq!(s1["cell_count"]["day"], serde_json::json!([0.5, 1.0]));
-    assert_eq!(s1["cell_count"]["cells"], serde_json::json!([900, 900]));
+    assert_eq!(s1.cell_count.day, [0.5, 1.0]);
+    assert_eq!(s1.cell_count.cells, [900, 900]);
     // the export series has one entry per full step (no open boundary here)
-    assert_eq!(s1["export_series"]["day"], serde_json::json!([0.5, 1.0]));
+    assert_eq!(s1.export_series.day, [0.5, 1.0]);
     let a = std::fs::read(dir.join("a/trajectories.nc")).unwrap();
     let b = std::fs::read(dir.join("b/trajectories.nc")).unwrap();
     assert!(a == b, "same configuration, different trajectories");

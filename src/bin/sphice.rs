@@ -453,29 +453,22 @@ fn budget(file: &Path, out: Option<PathBuf>) -> Result<()> {
     println!(
         "year | to day | cells min-max | ice area max / min (10^6 km²) | mean h min-max (m) | export (10^3 km²)"
     );
-    for y in years.as_array().into_iter().flatten() {
-        let r = |k: &str, m: &str| y[k][m].as_f64().unwrap_or(f64::NAN);
-        let export: Vec<String> = y["export"]
-            .as_object()
-            .into_iter()
-            .flatten()
-            .map(|(name, e)| {
-                format!(
-                    "{name} {:.0}",
-                    e["ice_area_km2"].as_f64().unwrap_or(0.0) / 1e3
-                )
-            })
+    for y in &years {
+        let export: Vec<String> = y
+            .export
+            .iter()
+            .map(|(name, e)| format!("{name} {:.0}", e.ice_area_km2 / 1e3))
             .collect();
         println!(
             "{:>4} | {:>6.1} | {:.0}-{:.0} | {:.2} / {:.2} | {:.2}-{:.2} | {}",
-            y["year"],
-            y["to_day"].as_f64().unwrap_or(f64::NAN),
-            r("cells", "min"),
-            r("cells", "max"),
-            r("ice_area_km2", "max") / 1e6,
-            r("ice_area_km2", "min") / 1e6,
-            r("mean_thickness_m", "min"),
-            r("mean_thickness_m", "max"),
+            y.year,
+            y.to_day,
+            y.cells.min,
+            y.cells.max,
+            y.ice_area_km2.max / 1e6,
+            y.ice_area_km2.min / 1e6,
+            y.mean_thickness_m.min,
+            y.mean_thickness_m.max,
             export.join(", ")
         );
     }
@@ -625,11 +618,11 @@ fn run_from(from: RunFrom, out: &Path, opts: &RunOptions) -> Result<()> {
     let s = run_to_dir_with(from, out, &history, &mut [&mut progress], opts)?;
     eprintln!(
         "[sphice] done: {:.2} model days, {} sub-steps ({} rejected), {} rhs evaluations, {:.2} s wall; outputs in {}",
-        s["model_days"].as_f64().unwrap_or(0.0),
-        s["substeps_accepted"],
-        s["substeps_rejected"],
-        s["rhs_evaluations"],
-        s["wall_seconds"].as_f64().unwrap_or(0.0),
+        s.model_days,
+        s.substeps_accepted,
+        s.substeps_rejected,
+        s.rhs_evaluations,
+        s.wall_seconds,
         out.display()
     );
     Ok(())

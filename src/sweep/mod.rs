@@ -382,9 +382,9 @@ pub fn run(
                     r: Some(val.model.all.r),
                     n: Some(val.model.all.n),
                     wall_s: t.elapsed().as_secs_f64(),
-                    substeps: run["substeps_accepted"].as_u64(),
-                    rejected: run["substeps_rejected"].as_u64(),
-                    rhs_evaluations: run["rhs_evaluations"].as_u64(),
+                    substeps: Some(run.substeps_accepted),
+                    rejected: Some(run.substeps_rejected),
+                    rhs_evaluations: Some(run.rhs_evaluations),
                     config_toml,
                 },
                 Err(e) => VariantResult {
@@ -435,7 +435,7 @@ fn run_variant(
     cfg: Config,
     dir: &Path,
     buoys: &[PathBuf],
-) -> Result<(crate::validate::Validation, serde_json::Value)> {
+) -> Result<(crate::validate::Validation, crate::simulation::RunSummary)> {
     let run = crate::simulation::run_to_dir(cfg, dir, "sphice sweep", &mut [])?;
     let b = (!buoys.is_empty()).then_some(buoys);
     let v = crate::validate::validate_dir(dir, b, None, &crate::validate::Options::default())?;

@@ -1,0 +1,182 @@
+//! The run summary, `run.json`: a typed record of what a run did (steps, cells, ice, export,
+//! the volume budget, cost), serialised by serde.
+
+use std::collections::BTreeMap;
+
+use serde::Serialize;
+
+use super::budget::{ExportSeries, VolumeBudget, YearSummary, export_series, yearly};
+use super::{Export, Simulation};
+
+/// How a run ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Status {
+    /// It reached `time.end`.
+    Complete,
+    /// It was stopped on request (Ctrl-C, SIGTERM) and wrote a checkpoint.
+    Interrupted,
+}
+
+/// Smallest, median and largest of a set of values.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct MinMedianMax<T> {
+    /// Smallest.
+    pub min: T,
+    /// Median.
+    pub median: T,
+    /// Largest.
+    pub max: T,
+}
+
+/// The cell count after every full step.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CellCount {
+    /// Model day at the end of each full step.
+    pub day: Vec<f64>,
+    /// Cells then.
+    pub cells: Vec<usize>,
+}
+
+/// The content of `run.json`. Its keys are written in alphabetical order.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RunSummary {
+    /// Scenario name.
+    pub scenario: String,
+    /// How the run ended.
+    pub status: Status,
+    /// The command that resumes an interrupted run.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub resume: Option<String>,
+    /// Model days run.
+    pub model_days: f64,
+    /// Full steps taken.
+    pub full_steps: usize,
+    /// Accepted sub-steps.
+    pub substeps_accepted: u64,
+    /// Rejected step attempts.
+    pub substeps_rejected: u64,
+    /// Right-hand-side evaluations.
+    pub rhs_evaluations: u64,
+    /// Accepted sub-step sizes, s (zeros when none was taken).
+    pub substep_s: MinMedianMax<f64>,
+    /// Accepted sub-steps per full step (`null` before the first full step).
+    pub accepted_substeps_per_full_step: Option<MinMedianMax<u64>>,
+    /// Step attempts whose error ratio each tolerance class set (position, velocity), counted
+    /// since the start or the last restart.
+    pub step_limited_by: BTreeMap<String, u64>,
+    /// Cells at the start.
+    pub cells_start: usize,
+    /// Cells at the end.
+    pub cells_end: usize,
+    /// The cumulative export series.
+    pub export_series: ExportSeries,
+    /// Model year by model year.
+    pub years: Vec<YearSummary>,
+    /// The cell count after every full step.
+    pub cell_count: CellCount,
+    /// Cells outside the domain polygon at the end.
+    pub cells_outside_domain_end: usize,
+    /// Cells on land at the end.
+    pub cells_on_land_end: usize,
+    /// Ice exported through each open boundary.
+    pub export: Vec<Export>,
+    /// Ice-free cells removed, with their remaining ice.
+    pub melted: Export,
+    /// Pairs of cells merged.
+    pub merges: usize,
+    /// The ice volume budget.
+    pub volume_budget: VolumeBudget,
+    /// New cells made in freezing open water, with their ice.
+    pub created: Export,
+    /// Ice volume at the start, m³.
+    pub ice_volume_start_m3: f64,
+    /// Ice volume at the end, m³.
+    pub ice_volume_end_m3: f64,
+    /// Wall-clock seconds from the start of the run to the end of its last full step (the
+    /// output files of the end are not counted).
+    pub wall_seconds: f64,
+    /// Threads of the rayon pool.
+    pub threads: usize,
+    /// The crate version.
+    pub sphice_version: String,
+    /// The assimilation's counts, when the run assimilated buoys.
+    pub assimilation: Option<serde_json::Value>,
+}
+
+impl RunSummary {
+    /// The summary of `sim` as it stands, which started with `cells_start` cells and
+    /// `volume_start` m³ of ice and has run `wall_s` seconds.
+    pub fn of(
+        sim: &Simulation,
+        status: Status,
+        resume: Option<String>,
+        wall_s: f64,
+        cells_start: usize,
+        volume_start: f64,
+    ) -> RunSummary {
+        let (mn, md, mx) = sim.stats.min_median_max().unwrap_or((0.0, 0.0, 0.0));
+        let mut per: Vec<u64> = sim.steps.iter().map(|s| s.accepted).collect();
+        per.sort_unstable();
+        let accepted_substeps_per_full_step = (!per.is_empty()).then(|| MinMedianMax {
+            min: per[0],
+            median: per[per.len() / 2],
+            max: per[per.len() - 1],
+        });
+        let days: Vec<f64> = sim
+            .steps
+            .iter()
+            .map(|s| s.t_end / crate::config::DAY_S)
+            .collect();
+        RunSummary {
+            scenario: sim.cfg.scenario.name.clone(),
+            status,
+            resume,
+            model_days: sim.t / crate::config::DAY_S,
+            full_steps: sim.steps.len(),
+            substeps_accepted: sim.stats.accepted,
+            substeps_rejected: sim.stats.rejected,
+            rhs_evaluations: sim.stats.rhs_evals,
+            substep_s: MinMedianMax {
+                min: mn,
+                median: md,
+                max: mx,
+            },
+            accepted_substeps_per_full_step,
+            step_limited_by: crate::dynamics::COMPONENT_CLASSES
+                .iter()
+                .enumerate()
+                .map(|(c, name)| {
+                    let n = sim.stats.limiting.get(c).copied().unwrap_or(0);
+                    (name.to_string(), n)
+                })
+                .collect(),
+            cells_start,
+            cells_end: sim.cells.len(),
+            export_series: export_series(sim),
+            years: yearly(sim),
+            cell_count: CellCount {
+                day: days,
+                cells: sim.steps.iter().map(|s| s.cells).collect(),
+            },
+            cells_outside_domain_end: sim.cells_outside(),
+            cells_on_land_end: sim.cells_on_land(),
+            export: sim.export.clone(),
+            melted: sim.melted.clone(),
+            merges: sim.merges,
+            volume_budget: sim.budget.clone(),
+            created: sim.created.clone(),
+            ice_volume_start_m3: volume_start,
+            ice_volume_end_m3: sim.cells.volume(),
+            wall_seconds: wall_s,
+            threads: rayon::current_num_threads(),
+            sphice_version: crate::VERSION.to_string(),
+            assimilation: sim.assimilation.as_ref().map(|a| a.summary()),
+        }
+    }
+
+    /// As JSON, keys in alphabetical order.
+    pub fn to_json(&self) -> serde_json::Value {
+        serde_json::to_value(self).expect("a run summary serialises")
+    }
+}
