@@ -1,0 +1,116 @@
+//! `sphice validate`: score a run against drifting buoys, running its free-drift companion
+//! (and, for an assimilated run, its unassimilated companion) first when needed.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result};
+use clap::Args;
+
+use crate::run::companion;
+
+#[derive(Args)]
+pub struct ValidateArgs {
+    /// A run directory (config.toml, trajectories.nc).
+    run_dir: PathBuf,
+    /// Buoys: raw IABP Level-1 CSV files or directories, or one prepared file (default: the
+    /// run's own forcing.buoys).
+    #[arg(long, num_args = 1..)]
+    buoys: Vec<PathBuf>,
+    /// A free-drift run of the same configuration to use as the baseline.
+    #[arg(long, conflicts_with = "no_free_drift")]
+    free_drift: Option<PathBuf>,
+    /// Skip the free-drift baseline.
+    #[arg(long)]
+    no_free_drift: bool,
+    /// For an assimilated run: the same configuration without assimilation, as the
+    /// baseline (default: run it into RUN_DIR/unassimilated).
+    #[arg(long)]
+    unassimilated: Option<PathBuf>,
+    /// Score only the buoys this fraction of a split withholds (default: the run's own
+    /// split, when it assimilated buoys).
+    #[arg(long, value_name = "FRACTION")]
+    withhold: Option<f64>,
+    /// Seed of that split.
+    #[arg(long, requires = "withhold", default_value_t = 0)]
+    seed: u64,
+}
+
+impl ValidateArgs {
+    /// `sphice validate RUN_DIR`.
+    pub fn execute(self) -> Result<()> {
+        validate(
+            &self.run_dir,
+            &self.buoys,
+            self.free_drift,
+            self.no_free_drift,
+            self.unassimilated,
+            self.withhold.map(|f| (f, self.seed)),
+        )
+    }
+}
+
+/// Validate a run directory, running its free-drift companion (and, for an assimilated run,
+/// its unassimilated companion) first when needed.
+pub fn validate(
+    run_dir: &Path,
+    buoys: &[PathBuf],
+    free_drift: Option<PathBuf>,
+    no_free_drift: bool,
+    unassimilated: Option<PathBuf>,
+    withheld: Option<(f64, u64)>,
+) -> Result<()> {
+    let cfg = sphice::config::Config::load(&run_dir.join("config.toml"), &[])
+        .with_context(|| format!("{} is not a run directory", run_dir.display()))?;
+    let fd_dir = if no_free_drift {
+        None
+    } else if let Some(d) = free_drift {
+        Some(d)
+    } else {
+        let dir = run_dir.join("free-drift");
+        companion(
+            &sphice::validate::free_drift_config(&cfg),
+            &dir,
+            "free-drift (same configuration, internal stress off)",
+        )?;
+        Some(dir)
+    };
+    let ua_dir = if cfg.assimilate.mode == sphice::config::AssimilateMode::None {
+        None
+    } else if let Some(d) = unassimilated {
+        Some(d)
+    } else {
+        let mut c = cfg.clone();
+        c.assimilate = Default::default();
+        let dir = run_dir.join("unassimilated");
+        companion(
+            &c,
+            &dir,
+            "unassimilated (same configuration, no assimilation)",
+        )?;
+        Some(dir)
+    };
+    let buoys = (!buoys.is_empty()).then_some(buoys);
+    let extras = sphice::validate::Extras {
+        free_drift: fd_dir.as_deref(),
+        unassimilated: ua_dir.as_deref(),
+        withheld,
+    };
+    let v = sphice::validate::validate_dir_with(
+        run_dir,
+        buoys,
+        &extras,
+        &sphice::validate::Options::default(),
+    )?;
+    eprintln!(
+        "[sphice] validation against {} buoy-days ({}), {}:\n{}",
+        v.counts.used,
+        v.buoys,
+        v.scored_buoys.note,
+        sphice::validate::report::headline(&v)
+    );
+    eprintln!(
+        "[sphice] wrote validation.json, validation.md and validation_*.png in {}",
+        run_dir.display()
+    );
+    Ok(())
+}
