@@ -3,6 +3,7 @@
 //! mid-points, the statistics of [`stats`], seasons, and the baselines that give the model's
 //! skill a meaning: the wind itself through the Thomas (1999) linear model, and free drift.
 
+pub mod compare;
 pub mod report;
 pub mod stats;
 
