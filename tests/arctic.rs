@@ -6,10 +6,14 @@ use sphice::simulation::Simulation;
 
 const SCENARIO: &str = "scenarios/arctic-2024.toml";
 
+/// The scenario's initial state.
+fn initial() -> Simulation {
+    Simulation::new(scenario::load(SCENARIO, &[]).unwrap()).unwrap()
+}
+
 #[test]
 fn initial_cells_are_in_open_ocean_north_of_65n() {
-    let cfg = scenario::load(SCENARIO, &[]).unwrap();
-    let sim = Simulation::new(cfg).unwrap();
+    let sim = initial();
     let (c, b, p) = (&sim.cells, &sim.dynamics.basin, &sim.dynamics.projection);
     eprintln!(
         "arctic-2024: {} cells, {} coastal points",
@@ -39,8 +43,7 @@ fn initial_cells_are_in_open_ocean_north_of_65n() {
 
 #[test]
 fn consecutive_coastal_points_are_25_km_apart() {
-    let cfg = scenario::load(SCENARIO, &[]).unwrap();
-    let sim = Simulation::new(cfg).unwrap();
+    let sim = initial();
     let b = &sim.dynamics.basin;
     let mut pairs = 0;
     for i in 0..b.n_coast() {
@@ -67,8 +70,7 @@ fn consecutive_coastal_points_are_25_km_apart() {
 /// so a cell was seeded on land 80 km from the coast.
 #[test]
 fn lattice_point_on_the_antimeridian_cut_is_land() {
-    let cfg = scenario::load(SCENARIO, &[]).unwrap();
-    let sim = Simulation::new(cfg).unwrap();
+    let sim = initial();
     let b = &sim.dynamics.basin;
     assert!(b.is_land(-1_700e3, 1_700e3));
     assert!(

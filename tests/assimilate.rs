@@ -6,8 +6,11 @@
 //! result. Also: a run never sees an observation after its model time, and never the withheld
 //! buoys.
 
+mod common;
+
 use std::collections::HashMap;
 
+use common::{clean, scratch};
 use sphice::config::Config;
 use sphice::io::iabp::BuoyRecord;
 use sphice::simulation::{Callback, Simulation};
@@ -15,7 +18,7 @@ use sphice::simulation::{Callback, Simulation};
 /// The 16 × 16-cell free-drift box on the polar-stereographic plane (so cells have latitudes
 /// and longitudes), 3 days; the truth's wind stress, or the perturbed one.
 fn twin_config(perturbed: bool, extra: &[String]) -> Config {
-    let mut set: Vec<String> = [
+    let mut set = vec![
         "grid.nx=16",
         "grid.ny=16",
         "grid.dx_m=80000.0",
@@ -23,18 +26,13 @@ fn twin_config(perturbed: bool, extra: &[String]) -> Config {
         "grid.y0_m=40000.0",
         "physics.rheology=\"free-drift\"",
         "geo.projection=\"polar-stereographic\"",
-    ]
-    .iter()
-    .map(|s| s.to_string())
-    .collect();
+    ];
     if perturbed {
-        set.push("physics.cg=0.00072".into());
-        set.push("physics.wind_turning_deg=30.0".into());
+        set.push("physics.cg=0.00072");
+        set.push("physics.wind_turning_deg=30.0");
     }
-    set.extend(extra.iter().cloned());
-    let mut cfg = sphice::scenario::load("box", &set).unwrap();
-    cfg.set_days(3.0).unwrap();
-    cfg
+    set.extend(extra.iter().map(String::as_str));
+    common::config("box", &set, 3.0)
 }
 
 /// Records every `every`-th cell (by id) as a buoy at each full step.
@@ -116,8 +114,7 @@ fn mean_error_km(
 /// smaller than the correction the truth's observations make.
 #[test]
 fn assimilation_moves_a_perturbed_twin_toward_the_truth_at_withheld_buoys() {
-    let dir = std::env::temp_dir().join(format!("sphice-twin-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = scratch("twin");
     let (truth, truth_buoys, _) = run(twin_config(false, &[]), 4);
     let file = write_buoys(&dir, "truth.csv", &truth_buoys);
     let (free, own_buoys, _) = run(twin_config(true, &[]), 4);
@@ -161,7 +158,7 @@ fn assimilation_moves_a_perturbed_twin_toward_the_truth_at_withheld_buoys() {
             _ => assert!(moved < before - after, "velocity: moved {moved} km"),
         }
     }
-    std::fs::remove_dir_all(&dir).ok();
+    clean(&dir);
 }
 
 /// The cells' state (x, y, u, v by id) at one time.
@@ -208,8 +205,7 @@ fn poisoned(records: &[BuoyRecord], which: impl Fn(&BuoyRecord) -> bool) -> Vec<
 /// changes nothing at all. Both changes do matter when made to what the run may use.
 #[test]
 fn a_run_never_uses_a_later_fix_nor_a_withheld_buoy() {
-    let dir = std::env::temp_dir().join(format!("sphice-peek-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = scratch("peek");
     let (_, truth, _) = run(twin_config(false, &[]), 4);
     let start = twin_config(false, &[]).start();
     let cut = start + chrono::Duration::hours(36);
@@ -255,15 +251,14 @@ fn a_run_never_uses_a_later_fix_nor_a_withheld_buoy() {
         assert_eq!(base, withheld, "{mode}: a withheld buoy entered the run");
         assert_ne!(base, assimilated, "{mode}: the assimilated buoys matter");
     }
-    std::fs::remove_dir_all(&dir).ok();
+    clean(&dir);
 }
 
 /// A position-mode run restarted from a checkpoint at day 1.5 (ties and counts included) ends
 /// bit for bit where the straight run ends; the nudging term is in the cell diagnostics.
 #[test]
 fn an_assimilated_run_restarts_bit_for_bit_and_reports_its_nudge() {
-    let dir = std::env::temp_dir().join(format!("sphice-assim-ck-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = scratch("assim-ck");
     let (_, truth, _) = run(twin_config(false, &[]), 4);
     let f = write_buoys(&dir, "truth.csv", &truth);
     let cfg = twin_config(true, &assimilating(&f, "position", &[]));
@@ -300,5 +295,5 @@ fn an_assimilated_run_restarts_bit_for_bit_and_reports_its_nudge() {
         report.contains("nudging") && report.contains("drift correction"),
         "{report}"
     );
-    std::fs::remove_dir_all(&dir).ok();
+    clean(&dir);
 }

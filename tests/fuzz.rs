@@ -8,10 +8,13 @@
 //! (the closing note of issue 10 reports a longer run). A failing case prints its target and
 //! seed, so it can be replayed and checked in below as a regression test.
 
+mod common;
+
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
+use common::{clean, scratch};
 use sphice::config::Config;
 use sphice::geo::coastline::Coastline;
 use sphice::io::netcdf::{CoordNames, LatLonFile, Quantity};
@@ -137,8 +140,7 @@ fn fixture(rel: &str) -> PathBuf {
 /// Run `target` on `n` mutations of `seed_input`, written to a file with extension `ext`;
 /// fail on the first panic or on a case slower than 10 s.
 fn fuzz(name: &str, seed_input: &[u8], hot: usize, ext: &str, target: impl Fn(&Path)) {
-    let dir = std::env::temp_dir().join(format!("sphice-fuzz-{name}-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = scratch(&format!("fuzz-{name}"));
     let path = dir.join(format!("case.{ext}"));
     let n = cases();
     let t0 = Instant::now();
@@ -158,7 +160,7 @@ fn fuzz(name: &str, seed_input: &[u8], hot: usize, ext: &str, target: impl Fn(&P
         "fuzz {name}: {n} cases in {:.1} s, no panic",
         t0.elapsed().as_secs_f64()
     );
-    std::fs::remove_dir_all(&dir).ok();
+    clean(&dir);
 }
 
 #[test]
@@ -268,13 +270,12 @@ fn tiny_shapefile() -> Vec<u8> {
 #[test]
 fn shapefile_coastlines() {
     let shp = tiny_shapefile();
-    let dir = std::env::temp_dir().join(format!("sphice-shp-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = scratch("shp");
     let p = dir.join("tiny.shp");
     std::fs::write(&p, &shp).unwrap();
     let c = Coastline::from_shapefile(&p).expect("the unmutated file reads");
     assert!(!format!("{c:?}").is_empty());
-    std::fs::remove_dir_all(&dir).ok();
+    clean(&dir);
     fuzz("shapefile", &shp, 100, "shp", |p| {
         let _ = Coastline::from_shapefile(p);
     });
@@ -300,18 +301,15 @@ fn growth_tables_and_plane_grids() {
 fn checkpoints() {
     use sphice::simulation::Simulation;
     use sphice::simulation::checkpoint::Checkpoint;
-    let mut cfg =
-        sphice::scenario::load("free-drift", &["grid.nx=4".into(), "grid.ny=4".into()]).unwrap();
-    cfg.set_days(0.5).unwrap();
+    let cfg = common::config("free-drift", &["grid.nx=4", "grid.ny=4"], 0.5);
     let mut sim = Simulation::new(cfg).unwrap();
     sim.full_step().unwrap();
-    let dir = std::env::temp_dir().join(format!("sphice-ck-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = scratch("ck");
     let p = dir.join("ck.bin");
     sim.checkpoint(16, 1.0).unwrap().write(&p).unwrap();
     let bytes = std::fs::read(&p).unwrap();
     assert!(Checkpoint::read(&p).is_ok());
-    std::fs::remove_dir_all(&dir).ok();
+    clean(&dir);
     fuzz("checkpoint", &bytes, 64, "bin", |p| {
         if let Ok(ck) = Checkpoint::read(p) {
             let _ = Simulation::from_checkpoint(&ck);
@@ -324,8 +322,7 @@ fn checkpoints() {
 #[test]
 fn regression_netcdf_time_beyond_the_calendar_is_an_error() {
     let input = std::fs::read(fixture("netcdf/fnoc_subset.nc")).unwrap();
-    let dir = std::env::temp_dir().join(format!("sphice-fuzz-reg-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = scratch("fuzz-reg");
     let p = dir.join("seed20.nc");
     std::fs::write(&p, case(20, &input, 4096)).unwrap();
     let r = catch_unwind(|| LatLonFile::open(&p, "UWND", &CoordNames::default()).map(|_| ()));
@@ -336,5 +333,5 @@ fn regression_netcdf_time_beyond_the_calendar_is_an_error() {
         format!("{e:#}").contains("not a representable date"),
         "{e:#}"
     );
-    std::fs::remove_dir_all(&dir).ok();
+    clean(&dir);
 }

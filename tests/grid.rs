@@ -2,20 +2,19 @@
 //! latitudes are the projection's, the mask separates land from ice, and the gridded thickness
 //! matches the cells it was made from.
 
+mod common;
+
+use common::{clean, config, run_into, scratch};
 use netcdf_reader::NcFile;
-use sphice::scenario;
-use sphice::simulation::run_to_dir;
 
 #[test]
 fn grid_nc_carries_epsg3413_and_the_cells_fields() {
-    let dir = std::env::temp_dir().join(format!("sphice-grid-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    let mut cfg = scenario::load("arctic-2024", &[]).unwrap();
-    cfg.set_days(1.0).unwrap();
+    let dir = scratch("grid");
+    let mut cfg = config("arctic-2024", &[], 1.0);
     // gridded output requested by the scenario: daily, so two times in one day
     cfg.output.grid_spacing_m = Some(100e3);
     cfg.validate().unwrap();
-    run_to_dir(cfg, &dir, "test", &mut []).unwrap();
+    run_into(cfg, &dir);
     let during = NcFile::open(dir.join("grid.nc")).unwrap();
     assert_eq!(
         during
@@ -85,5 +84,5 @@ fn grid_nc_carries_epsg3413_and_the_cells_fields() {
         ice > 1000 && land > 100 && outside > 100,
         "{ice} {land} {outside}"
     );
-    let _ = std::fs::remove_dir_all(&dir);
+    clean(&dir);
 }

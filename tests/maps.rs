@@ -2,19 +2,27 @@
 //! (Fig. 4), trajectories with mean-velocity arrows (Fig. 5), a gridded field, the domain, and
 //! the validation map of buoys.
 
+mod common;
+
 use std::path::Path;
 
-use sphice::scenario;
-use sphice::simulation::run_to_dir;
+use common::{clean, config, run_into, scratch};
 
-/// Width, height, pixel variance (over RGB) and whether the coastline colour occurs.
-fn inspect(path: &Path) -> (u32, u32, f64, bool) {
+/// The first frame of a PNG file: its header and its bytes.
+fn decode(path: &Path) -> (png::OutputInfo, Vec<u8>) {
     let decoder = png::Decoder::new(std::fs::File::open(path).unwrap());
     let mut reader = decoder.read_info().unwrap();
     let mut buf = vec![0; reader.output_buffer_size()];
     let info = reader.next_frame(&mut buf).unwrap();
+    buf.truncate(info.buffer_size());
+    (info, buf)
+}
+
+/// Width, height, pixel variance (over RGB) and whether the coastline colour occurs.
+fn inspect(path: &Path) -> (u32, u32, f64, bool) {
+    let (info, buf) = decode(path);
     let channels = info.color_type.samples();
-    let px: Vec<&[u8]> = buf[..info.buffer_size()].chunks(channels).collect();
+    let px: Vec<&[u8]> = buf.chunks(channels).collect();
     let vals: Vec<f64> = px
         .iter()
         .flat_map(|p| p[..3].iter().map(|&c| c as f64))
@@ -27,11 +35,8 @@ fn inspect(path: &Path) -> (u32, u32, f64, bool) {
 
 #[test]
 fn every_map_type_renders_with_its_coastline() {
-    let dir = std::env::temp_dir().join(format!("sphice-maps-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    let mut cfg = scenario::load("arctic-2024", &[]).unwrap();
-    cfg.set_days(2.0).unwrap();
-    run_to_dir(cfg, &dir, "test", &mut []).unwrap();
+    let dir = scratch("maps");
+    run_into(config("arctic-2024", &[], 2.0), &dir);
     let maps = sphice::plot::maps::plot_trajectories;
     let tracks = dir.join("tracks.png");
     maps(&dir, Some("2024-01-01"), 2.0, false, &tracks, false).unwrap();
@@ -56,12 +61,8 @@ fn every_map_type_renders_with_its_coastline() {
     }
     // the arrows add red to the track map
     let red = |p: &Path| {
-        let decoder = png::Decoder::new(std::fs::File::open(p).unwrap());
-        let mut r = decoder.read_info().unwrap();
-        let mut buf = vec![0; r.output_buffer_size()];
-        let info = r.next_frame(&mut buf).unwrap();
-        buf[..info.buffer_size()]
-            .chunks(info.color_type.samples())
+        let (info, buf) = decode(p);
+        buf.chunks(info.color_type.samples())
             .filter(|p| p[..3] == [200, 30, 30])
             .count()
     };
@@ -76,5 +77,5 @@ fn every_map_type_renders_with_its_coastline() {
     // a period outside the run is an error, not an empty picture
     let e = maps(&dir, Some("2025-01-01"), 5.0, false, &tracks, false).unwrap_err();
     assert!(format!("{e:#}").contains("output time"), "{e:#}");
-    let _ = std::fs::remove_dir_all(&dir);
+    clean(&dir);
 }

@@ -3,6 +3,8 @@
 //! (`tests/fixtures/netcdf/reference.csv`, `tools/make_netcdf_fixtures.py`), the Pa/hPa
 //! conversion, a uniform plane wind across the pole, and the errors of bad files.
 
+mod common;
+
 use std::path::{Path, PathBuf};
 
 use netcdf3::{DataSet, FileWriter, Version};
@@ -232,8 +234,9 @@ fn era5_geostrophic_and_10m_winds_agree_near_the_pole() {
     assert!((0.4..1.1).contains(&ratio), "speed ratio {ratio}");
 }
 
+/// A file in the scratch directory that this file's tests share (so never emptied).
 fn temp_path(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("sphice-netcdf-{}", std::process::id()));
+    let dir = common::scratch_path("netcdf");
     std::fs::create_dir_all(&dir).unwrap();
     dir.join(name)
 }

@@ -2,20 +2,20 @@
 //! saves a checkpoint and the resumed run ends where the straight one does; the watchdog names
 //! the runaway cell and its force.
 
+mod common;
+
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
+use common::{clean, config, json, run_into, trajectories};
 use sphice::io::trajectories::Trajectories;
-use sphice::scenario;
 use sphice::simulation::checkpoint::Checkpoint;
 use sphice::simulation::{RunFrom, RunOptions, run_to_dir, run_to_dir_with};
 
 fn dir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("sphice-restart-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    d
+    common::scratch(&format!("restart-{name}"))
 }
 
 /// Every value of every cell at every time of `b` is the same f64 in `a`.
@@ -51,24 +51,19 @@ fn assert_same_records(a: &Trajectories, b: &Trajectories) -> usize {
     compared
 }
 
-fn json(path: &Path) -> serde_json::Value {
-    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
-}
-
 /// 20 days straight (writing a checkpoint at day 10), then 10 days from that checkpoint: the
 /// same trajectories, bit for bit, and the same budget and counts. With the growth table and the
 /// conserving Voronoi reset, so growth, merging, creation and the area reset all take part.
 #[test]
 fn a_restart_reproduces_the_straight_run_bit_for_bit() {
-    let mut cfg = scenario::load(
+    let cfg = config(
         "arctic-2024",
         &[
-            "thermo.sources=\"growth-table\"".into(),
-            "cells.areas=\"voronoi-conserving\"".into(),
+            "thermo.sources=\"growth-table\"",
+            "cells.areas=\"voronoi-conserving\"",
         ],
-    )
-    .unwrap();
-    cfg.set_days(20.0).unwrap();
+        20.0,
+    );
     let (a, b) = (dir("straight"), dir("restarted"));
     let opts = RunOptions {
         checkpoint_every_s: Some(10.0 * 86_400.0),
@@ -86,10 +81,7 @@ fn a_restart_reproduces_the_straight_run_bit_for_bit() {
         &RunOptions::default(),
     )
     .unwrap();
-    let (ta, tb) = (
-        Trajectories::read(&a.join("trajectories.nc")).unwrap(),
-        Trajectories::read(&b.join("trajectories.nc")).unwrap(),
-    );
+    let (ta, tb) = (trajectories(&a), trajectories(&b));
     assert_eq!(tb.times_s.len(), 21, "day 10 to day 20, half-daily");
     let n = assert_same_records(&ta, &tb);
     assert!(n > 21 * 600, "{n} records compared");
@@ -112,8 +104,8 @@ fn a_restart_reproduces_the_straight_run_bit_for_bit() {
         std::fs::read_to_string(a.join("budget.csv")).unwrap(),
         std::fs::read_to_string(b.join("budget.csv")).unwrap()
     );
-    std::fs::remove_dir_all(&a).ok();
-    std::fs::remove_dir_all(&b).ok();
+    clean(&a);
+    clean(&b);
 }
 
 /// SIGINT to a running `sphice run`: it finishes the full step, writes a checkpoint and valid
@@ -164,7 +156,7 @@ fn sigint_saves_a_checkpoint_and_the_resumed_run_ends_in_the_same_state() {
     let ck = b.join(Checkpoint::file_name(day * 86_400.0));
     assert!(ck.exists(), "{}", ck.display());
     // the interrupted run's outputs are valid files
-    let partial = Trajectories::read(&b.join("trajectories.nc")).unwrap();
+    let partial = trajectories(&b);
     assert_eq!(*partial.times_s.last().unwrap(), day * 86_400.0);
     let resumed = Command::new(exe)
         .args(["run", "--restart", &ck.display().to_string()])
@@ -176,17 +168,12 @@ fn sigint_saves_a_checkpoint_and_the_resumed_run_ends_in_the_same_state() {
         String::from_utf8_lossy(&resumed.stderr)
     );
     assert_eq!(json(&b.join("run.json"))["status"], "complete");
-    let mut cfg = scenario::load("arctic-2024", &[]).unwrap();
-    cfg.set_days(12.0).unwrap();
-    run_to_dir(cfg, &a, "test", &mut []).unwrap();
-    let (ta, tb) = (
-        Trajectories::read(&a.join("trajectories.nc")).unwrap(),
-        Trajectories::read(&b.join("trajectories.nc")).unwrap(),
-    );
+    run_into(config("arctic-2024", &[], 12.0), &a);
+    let (ta, tb) = (trajectories(&a), trajectories(&b));
     assert_eq!(*tb.times_s.last().unwrap(), 12.0 * 86_400.0);
     assert!(assert_same_records(&ta, &tb) > 0);
-    std::fs::remove_dir_all(&a).ok();
-    std::fs::remove_dir_all(&b).ok();
+    clean(&a);
+    clean(&b);
 }
 
 /// A 400 m/s wind: within the first full step the free-drift patch passes 2 m/s. The run stops
@@ -194,10 +181,8 @@ fn sigint_saves_a_checkpoint_and_the_resumed_run_ends_in_the_same_state() {
 /// writes `crash-state.nc`, and leaves no `run.json`.
 #[test]
 fn the_watchdog_names_the_runaway_cell_and_its_force() {
-    let mut cfg = scenario::load("free-drift", &["wind.u_ms=400.0".into()]).unwrap();
-    cfg.set_days(2.0).unwrap();
+    let cfg = config("free-drift", &["wind.u_ms=400.0"], 2.0);
     let d = dir("watchdog");
-    std::fs::create_dir_all(&d).unwrap();
     std::fs::write(d.join("run.json"), "{\"status\": \"complete\"}").unwrap();
     let e = run_to_dir(cfg, &d, "test", &mut []).unwrap_err();
     let msg = format!("{e:#}");
@@ -213,5 +198,5 @@ fn the_watchdog_names_the_runaway_cell_and_its_force() {
     let crash = Trajectories::read(&d.join("crash-state.nc")).unwrap();
     assert_eq!(crash.times_s.len(), 1);
     assert_eq!(crash.ids.len(), 900);
-    std::fs::remove_dir_all(&d).ok();
+    clean(&d);
 }

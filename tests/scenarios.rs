@@ -2,8 +2,11 @@
 //! cell stays inside the basin, ice volume is conserved while cells only move, and a run writes
 //! its outputs and is reproducible.
 
+mod common;
+
+use common::{clean, config, run_into, scratch};
 use sphice::scenario;
-use sphice::simulation::{Simulation, run_to_dir};
+use sphice::simulation::Simulation;
 
 fn assert_finite_and_inside(sim: &Simulation) {
     let c = &sim.cells;
@@ -67,15 +70,13 @@ fn ice_volume_is_conserved_while_cells_only_move() {
 
 #[test]
 fn a_run_writes_its_outputs_and_is_reproducible() {
-    let dir = std::env::temp_dir().join(format!("sphice-test-run-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    let mut cfg = scenario::load("free-drift", &[]).unwrap();
-    cfg.set_days(1.0).unwrap();
-    let s1 = run_to_dir(cfg.clone(), &dir.join("a"), "test", &mut []).unwrap();
+    let dir = scratch("test-run");
+    let cfg = config("free-drift", &[], 1.0);
+    let s1 = run_into(cfg.clone(), &dir.join("a"));
     // the written configuration reproduces the run exactly
     let again = sphice::config::Config::load(&dir.join("a/config.toml"), &[]).unwrap();
     assert_eq!(again, cfg);
-    let s2 = run_to_dir(again, &dir.join("b"), "test", &mut []).unwrap();
+    let s2 = run_into(again, &dir.join("b"));
     assert_eq!(s1["substeps_accepted"], s2["substeps_accepted"]);
     // the cell count per full step: two half days, no cell lost on the open f-plane
     assert_eq!(s1["cell_count"]["day"], serde_json::json!([0.5, 1.0]));
@@ -93,7 +94,7 @@ fn a_run_writes_its_outputs_and_is_reproducible() {
         let n = e.unwrap().file_name().into_string().unwrap();
         assert!(!n.ends_with(".tmp"), "left {n}");
     }
-    let _ = std::fs::remove_dir_all(&dir);
+    clean(&dir);
 }
 
 /// The same configuration gives bit-identical numbers on 1 and 2 threads, with RKF45 and with
@@ -127,8 +128,7 @@ fn results_do_not_depend_on_the_thread_count() {
 /// 2 cores and is measured with `sphice run mehlmann` instead (README).
 #[test]
 fn mehlmann_start_runs_inside_the_basin() {
-    let mut cfg = scenario::load("mehlmann", &[]).unwrap();
-    cfg.set_days(0.1).unwrap();
+    let cfg = config("mehlmann", &[], 0.1);
     let mut sim = Simulation::new(cfg).unwrap();
     let v0 = sim.cells.volume();
     sim.run(&mut []).unwrap();

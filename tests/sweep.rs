@@ -2,13 +2,14 @@
 //! CSV rows; the drag coefficient moves the speed bias the way it must; a bad variant fails
 //! alone; a second invocation finds everything done and runs nothing.
 
+mod common;
+
+use common::{clean, scratch};
 use sphice::sweep::{SweepFile, run};
 
 #[test]
 fn a_four_variant_sweep_runs_in_parallel_and_resumes_without_work() {
-    let dir = std::env::temp_dir().join(format!("sphice-sweep-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = scratch("sweep");
     let file = dir.join("cg.toml");
     std::fs::write(
         &file,
@@ -57,7 +58,7 @@ values = [0.0009, 0.0015, -1.0]
         "the resumed results differ from the first run's"
     );
     assert_eq!(std::fs::read_to_string(out.join("sweep.csv")).unwrap(), csv);
-    std::fs::remove_dir_all(&dir).ok();
+    clean(&dir);
 }
 
 /// The shipped sweep file parses into the paper's 17 rows, the standard case first.

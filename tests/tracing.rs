@@ -1,21 +1,19 @@
 //! Source-region tracing on the arctic-2024 scenario: a cell made in a tagged region carries
 //! that tag, unchanged, through the run and into trajectories.nc, and `plot origins` maps it.
 
+mod common;
+
+use common::{clean, config, run_into, scratch, trajectories};
 use sphice::geo::{Projection, in_ring};
-use sphice::io::trajectories::Trajectories;
-use sphice::scenario;
-use sphice::simulation::run_to_dir;
 
 #[test]
 fn a_cell_keeps_the_tag_of_its_region_of_origin() {
-    let dir = std::env::temp_dir().join(format!("sphice-tracing-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    let mut cfg = scenario::load("arctic-2024", &[]).unwrap();
-    cfg.set_days(3.0).unwrap();
+    let dir = scratch("tracing");
+    let cfg = config("arctic-2024", &[], 3.0);
     let regions = cfg.tracing.regions.clone();
     assert!(regions.len() >= 5);
-    run_to_dir(cfg.clone(), &dir, "test", &mut []).unwrap();
-    let t = Trajectories::read(&dir.join("trajectories.nc")).unwrap();
+    run_into(cfg.clone(), &dir);
+    let t = trajectories(&dir);
     let mut names: Vec<String> = regions.iter().map(|r| r.name.clone()).collect();
     names.push("elsewhere".into());
     assert_eq!(t.regions, names);
@@ -71,5 +69,5 @@ fn a_cell_keeps_the_tag_of_its_region_of_origin() {
     let png = dir.join("origins.png");
     sphice::plot::maps::plot_origins(&dir, Some("2024-01-04"), &png, false).unwrap();
     assert!(std::fs::metadata(&png).unwrap().len() > 10_000);
-    let _ = std::fs::remove_dir_all(&dir);
+    clean(&dir);
 }

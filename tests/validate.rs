@@ -2,8 +2,9 @@
 //! the issue names, overall, per season and per baseline), the report and the figures, and
 //! the free-drift baseline's independence from the model run.
 
-use sphice::scenario;
-use sphice::simulation::run_to_dir;
+mod common;
+
+use common::{clean, config, json, run_into, scratch};
 use sphice::validate::{Options, free_drift_config, validate_dir};
 
 const KEYS: [&str; 8] = [
@@ -19,19 +20,15 @@ const KEYS: [&str; 8] = [
 
 #[test]
 fn validation_writes_the_promised_keys_report_and_figures() {
-    let dir = std::env::temp_dir().join(format!("sphice-validate-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    let mut cfg = scenario::load("arctic-2024", &[]).unwrap();
-    cfg.set_days(3.0).unwrap();
-    run_to_dir(cfg.clone(), &dir, "test", &mut []).unwrap();
+    let dir = scratch("validate");
+    let cfg = config("arctic-2024", &[], 3.0);
+    run_into(cfg.clone(), &dir);
     let fd = dir.join("free-drift");
-    run_to_dir(free_drift_config(&cfg), &fd, "test", &mut []).unwrap();
+    run_into(free_drift_config(&cfg), &fd);
     let v = validate_dir(&dir, None, Some(&fd), &Options::default()).unwrap();
     // three whole days, about 80 buoy-days each (January 2024)
     assert!((150..400).contains(&v.counts.used), "{:?}", v.counts);
-    let j: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("validation.json")).unwrap())
-            .unwrap();
+    let j = json(&dir.join("validation.json"));
     for k in KEYS {
         assert!(j.get(k).is_some(), "validation.json lacks `{k}`");
         assert!(
@@ -60,15 +57,14 @@ fn validation_writes_the_promised_keys_report_and_figures() {
         let bytes = std::fs::read(dir.join(f)).unwrap();
         assert!(bytes.starts_with(b"\x89PNG"), "{f} is not a PNG");
     }
-    let _ = std::fs::remove_dir_all(&dir);
+    clean(&dir);
 }
 
 #[test]
 fn a_directory_without_a_run_is_a_clear_error() {
-    let dir = std::env::temp_dir().join(format!("sphice-validate-empty-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = scratch("validate-empty");
     let e = validate_dir(&dir, None, None, &Options::default()).unwrap_err();
     let msg = format!("{e:#}");
     assert!(msg.contains("is not a run directory"), "{msg}");
-    let _ = std::fs::remove_dir_all(&dir);
+    clean(&dir);
 }
