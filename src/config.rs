@@ -13,10 +13,8 @@ use anyhow::{Context, Result, bail};
 use chrono::NaiveDateTime;
 use serde::{Deserialize, Serialize};
 
+pub use crate::base::time::{DAY_S, format_time, parse_time};
 use crate::integrate::StepControl;
-
-/// Seconds in a model day.
-pub const DAY_S: f64 = 86_400.0;
 
 /// The complete configuration of a run.
 #[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
@@ -1057,29 +1055,10 @@ impl Default for OutputConfig {
     }
 }
 
-/// Parse an ISO date (`2024-01-01`) or datetime (`2024-01-01T06:00:00`, optional `Z`).
-pub fn parse_time(s: &str) -> Result<NaiveDateTime> {
-    let t = s.trim().trim_end_matches('Z');
-    if let Ok(d) = chrono::NaiveDate::parse_from_str(t, "%Y-%m-%d") {
-        return Ok(d.and_hms_opt(0, 0, 0).expect("midnight exists"));
-    }
-    for fmt in ["%Y-%m-%dT%H:%M:%S", "%Y-%m-%dT%H:%M", "%Y-%m-%d %H:%M:%S"] {
-        if let Ok(dt) = NaiveDateTime::parse_from_str(t, fmt) {
-            return Ok(dt);
-        }
-    }
-    bail!("`{s}` is not an ISO date (YYYY-MM-DD) or datetime (YYYY-MM-DDTHH:MM:SS)")
-}
-
-/// Format a time as ISO 8601 without time zone (UTC implied).
-pub fn format_time(t: NaiveDateTime) -> String {
-    t.format("%Y-%m-%dT%H:%M:%S").to_string()
-}
-
 impl Config {
     /// Read a TOML file, apply `--set key=value` overrides, deserialize, resolve and validate.
     pub fn load(path: &Path, overrides: &[String]) -> Result<Config> {
-        let text = crate::io::limits::read_config_text(path, "config file")?;
+        let text = crate::base::limits::read_config_text(path, "config file")?;
         Self::from_toml_str(&text, overrides)
             .with_context(|| format!("in config file {}", path.display()))
     }

@@ -11,6 +11,7 @@
 #![warn(missing_docs)]
 
 pub mod assimilate;
+pub mod base;
 pub mod bench;
 pub mod cells;
 pub mod config;
@@ -20,7 +21,6 @@ pub mod geo;
 pub mod grid;
 pub mod integrate;
 pub mod io;
-pub mod numeric;
 pub mod plot;
 pub mod rheology;
 pub mod scenario;
@@ -29,6 +29,8 @@ pub mod sph;
 pub mod sweep;
 pub mod thermo;
 pub mod validate;
+
+pub use base::numeric;
 
 /// The crate version, recorded in every output.
 pub const VERSION: &str = env!("CARGO_PKG_VERSION");

@@ -1,7 +1,8 @@
 //! Source-region tracing on the arctic-2024 scenario: a cell made in a tagged region carries
 //! that tag, unchanged, through the run and into trajectories.nc, and `plot origins` maps it.
 
-use sphice::geo::{Projection, in_ring};
+use sphice::base::ring::in_ring;
+use sphice::geo::Projection;
 use sphice::io::trajectories::Trajectories;
 use sphice::scenario;
 use sphice::simulation::run_to_dir;

@@ -167,7 +167,7 @@ pub fn tag(regions: &[Vec<[f64; 2]>], x: f64, y: f64) -> Vec<f64> {
     let mut mix = vec![0.0; regions.len() + 1];
     let k = regions
         .iter()
-        .position(|r| crate::geo::in_ring(r, x, y))
+        .position(|r| crate::base::ring::in_ring(r, x, y))
         .unwrap_or(regions.len());
     mix[k] = 1.0;
     mix

@@ -562,7 +562,7 @@ impl fmt::Display for CurrentsReport {
 
 /// Median of a list (0 if empty).
 fn median(mut v: Vec<f64>) -> f64 {
-    crate::numeric::median(&mut v).unwrap_or(0.0)
+    crate::base::numeric::median(&mut v).unwrap_or(0.0)
 }
 
 /// Circulation ∮ u·dl (m²/s) counterclockwise around a circle of radius `r` centred at (xc, yc)

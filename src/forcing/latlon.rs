@@ -12,8 +12,9 @@ use anyhow::{Result, anyhow, bail};
 use chrono::NaiveDateTime;
 
 use super::slp::{Geostrophic, GridSpec, GriddedField};
+use crate::base::ring::in_ring;
 use crate::config::{Config, DomainKind, format_time};
-use crate::geo::{Projection, in_ring};
+use crate::geo::Projection;
 use crate::io::netcdf::{CoordNames, LatLonFile, Quantity, Stencil, apply, stencil};
 
 /// What a lat/lon file provides.

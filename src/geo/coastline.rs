@@ -139,7 +139,7 @@ impl Coastline {
         if !path.exists() {
             bail!("coastline shapefile {} does not exist", path.display());
         }
-        crate::io::limits::check_shapefile_size(path, "coastline shapefile")?;
+        crate::base::limits::check_shapefile_size(path, "coastline shapefile")?;
         let shapes = shapefile::read_shapes(path)
             .with_context(|| format!("cannot read coastline shapefile {}", path.display()))?;
         let mut rings: Vec<Vec<[f64; 2]>> = vec![];

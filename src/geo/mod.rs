@@ -2,6 +2,7 @@
 //! stereographic, SPEC §7.1), latitudes for the Coriolis parameter, and the basin (the domain
 //! polygon and its fixed coastal points, SPEC §1.2).
 
+use crate::base::ring::in_ring;
 use crate::config::{Config, DomainKind};
 
 pub mod coastline;
@@ -47,26 +48,6 @@ pub struct Basin {
     pub open: Vec<OpenEdge>,
     /// Coast lines in the plane (for pictures), m.
     pub coastline: Vec<Vec<[f64; 2]>>,
-}
-
-/// Even–odd point-in-polygon test of (x, y) against a ring (first vertex not repeated, or
-/// repeated: both work).
-pub fn in_ring(ring: &[[f64; 2]], x: f64, y: f64) -> bool {
-    let n = ring.len();
-    if n < 3 {
-        return false;
-    }
-    let mut inside = false;
-    let mut j = n - 1;
-    for i in 0..n {
-        let (xi, yi) = (ring[i][0], ring[i][1]);
-        let (xj, yj) = (ring[j][0], ring[j][1]);
-        if (yi > y) != (yj > y) && x < (xj - xi) * (y - yi) / (yj - yi) + xi {
-            inside = !inside;
-        }
-        j = i;
-    }
-    inside
 }
 
 impl Basin {

@@ -65,9 +65,10 @@ use chrono::{DateTime, Datelike, NaiveDate, NaiveDateTime, TimeDelta};
 use rayon::prelude::*;
 
 use super::write_atomic;
+use crate::base::ring::in_ring;
 use crate::geo::coastline::Coastline;
 use crate::geo::domain::load_coastline;
-use crate::geo::{Ellipsoid, Projection, in_ring};
+use crate::geo::{Ellipsoid, Projection};
 
 /// The exact header of a raw IABP Level-1 buoy file.
 pub const RAW_HEADER: &str = "BuoyID,Year,Hour,Min,DOY,POS_DOY,Lat,Lon,BP,Ts,Ta,iIceC,iBP,iTs,\
@@ -459,7 +460,7 @@ fn number(tok: &str) -> std::result::Result<Option<f64>, ()> {
 /// Reads and validates one raw IABP buoy file (see the module docs). The flags are left
 /// `false`; see [`set_flags`].
 pub fn read_buoy_file(path: &Path) -> Result<BuoyTrack> {
-    let text = crate::io::limits::read_text_input(path, "IABP buoy file")?;
+    let text = crate::base::limits::read_text_input(path, "IABP buoy file")?;
     parse_buoy_text(&text, path)
 }
 
@@ -857,7 +858,7 @@ pub fn median_position(track: &BuoyTrack) -> Option<(f64, f64)> {
     let proj = Projection::polar_stereographic(Ellipsoid::WGS84);
     let (mut xs, mut ys): (Vec<f64>, Vec<f64>) =
         track.fixes.iter().map(|f| proj.to_xy(f.lat, f.lon)).unzip();
-    let median = crate::numeric::median;
+    let median = crate::base::numeric::median;
     Some(proj.to_latlon(median(&mut xs)?, median(&mut ys)?))
 }
 
@@ -962,7 +963,7 @@ pub fn load_records(inputs: &[PathBuf]) -> Result<Vec<BuoyRecord>> {
 /// Reads a prepared CSV written by [`write_prepared`]; errors name the file, the line and the
 /// column.
 pub fn read_prepared(path: &Path) -> Result<Vec<BuoyRecord>> {
-    let text = crate::io::limits::read_text_input(path, "prepared buoy file")?;
+    let text = crate::base::limits::read_text_input(path, "prepared buoy file")?;
     parse_prepared(&text, &path.display().to_string())
 }
 

@@ -7,7 +7,6 @@
 
 pub mod iabp;
 pub mod icesat;
-pub mod limits;
 pub mod netcdf;
 pub mod planegrid;
 pub mod trajectories;

@@ -169,7 +169,7 @@ fn units_of(v: &NcVariable) -> Option<String> {
 impl LatLonFile {
     /// Open `path` and find the coordinates of the data variable `var`.
     pub fn open(path: &Path, var: &str, names: &CoordNames) -> Result<LatLonFile> {
-        crate::io::limits::check_netcdf_size(path, "NetCDF file")?;
+        crate::base::limits::check_netcdf_size(path, "NetCDF file")?;
         let file = NcFile::open(path)
             .map_err(|e| anyhow!("{}: cannot open as NetCDF: {e}", path.display()))?;
         let here = || path.display().to_string();
@@ -239,7 +239,7 @@ impl LatLonFile {
         let coord = |name: &str| -> Result<Vec<f64>> {
             if let Ok(cv) = file.variable(name) {
                 let shape: Vec<u64> = cv.dimensions().iter().map(|d| d.size).collect();
-                crate::io::limits::check_values(
+                crate::base::limits::check_values(
                     &shape,
                     &format!("{}: coordinate `{name}`", here()),
                 )?;
@@ -324,8 +324,8 @@ impl LatLonFile {
                     bail!(
                         "{}: time `{tv}` is not strictly increasing at record {k} ({} after {})",
                         here(),
-                        crate::config::format_time(times[k]),
-                        crate::config::format_time(times[k - 1])
+                        crate::base::time::format_time(times[k]),
+                        crate::base::time::format_time(times[k - 1])
                     );
                 }
                 times
@@ -435,7 +435,7 @@ impl LatLonFile {
             .filter(|d| Some(&d.name) != self.time_dim.as_ref())
             .map(|d| d.size)
             .collect();
-        crate::io::limits::check_values(&shape, &format!("{here}: record {k} of `{var}`"))?;
+        crate::base::limits::check_values(&shape, &format!("{here}: record {k} of `{var}`"))?;
         let data = self
             .file
             .read_variable_slice_unpacked_masked(var, &NcSliceInfo { selections: sel })
@@ -536,14 +536,14 @@ mod tests {
     fn cf_time_units_forms() {
         let (s, e) = parse_cf_time_units("hour since 1980-01-14 14:00:00").unwrap();
         assert_eq!(s, 3600.0);
-        assert_eq!(crate::config::format_time(e), "1980-01-14T14:00:00");
+        assert_eq!(crate::base::time::format_time(e), "1980-01-14T14:00:00");
         let (s, e) = parse_cf_time_units("days since 2024-1-1").unwrap();
         assert_eq!(s, 86400.0);
-        assert_eq!(crate::config::format_time(e), "2024-01-01T00:00:00");
+        assert_eq!(crate::base::time::format_time(e), "2024-01-01T00:00:00");
         let (_, e) = parse_cf_time_units("seconds since 1970-01-01T00:00:00Z").unwrap();
-        assert_eq!(crate::config::format_time(e), "1970-01-01T00:00:00");
+        assert_eq!(crate::base::time::format_time(e), "1970-01-01T00:00:00");
         let (_, e) = parse_cf_time_units("minutes since 2000-01-01 06:30 UTC").unwrap();
-        assert_eq!(crate::config::format_time(e), "2000-01-01T06:30:00");
+        assert_eq!(crate::base::time::format_time(e), "2000-01-01T06:30:00");
         for bad in [
             "hours",
             "fortnights since 2000-01-01",

@@ -205,7 +205,7 @@ impl PlaneGrid {
 
     /// Read a CSV file.
     pub fn read(path: &Path) -> Result<PlaneGrid> {
-        let text = crate::io::limits::read_text_input(path, "plane-grid CSV")?;
+        let text = crate::base::limits::read_text_input(path, "plane-grid CSV")?;
         Self::parse(&text, &path.display().to_string())
     }
 }

@@ -625,7 +625,7 @@ impl Trajectories {
     /// Read `trajectories.nc` as written by [`TrajectoryWriter`].
     pub fn read(path: &Path) -> Result<Trajectories> {
         let here = path.display();
-        crate::io::limits::check_netcdf_size(path, "trajectory file")?;
+        crate::base::limits::check_netcdf_size(path, "trajectory file")?;
         let f = netcdf_reader::NcFile::open(path)
             .map_err(|e| anyhow!("{here}: cannot open as NetCDF: {e}"))?;
         let var = |name: &str| -> Result<Vec<f64>> {

@@ -47,7 +47,7 @@ pub fn extent(points: impl IntoIterator<Item = Xy>) -> (f64, f64, f64, f64) {
 /// Reads `coast.csv` (header `x,y,lat,lon`): the plane positions of the
 /// coastal points, m.
 pub fn read_coast_csv(path: &Path) -> Result<Vec<Xy>> {
-    let text = crate::io::limits::read_text_input(path, "coastal points file")?;
+    let text = crate::base::limits::read_text_input(path, "coastal points file")?;
     parse_coast_csv(&text)
         .with_context(|| format!("invalid coastal points file {}", path.display()))
 }
@@ -91,7 +91,7 @@ fn parse_coast_csv(text: &str) -> Result<Vec<Xy>> {
 
 /// Reads `domain.geojson` (lon/lat, degrees) and projects it to the plane.
 pub fn read_domain_geojson(path: &Path) -> Result<Geography> {
-    let text = crate::io::limits::read_text_input(path, "domain file")?;
+    let text = crate::base::limits::read_text_input(path, "domain file")?;
     parse_domain_geojson(&text).with_context(|| format!("invalid domain file {}", path.display()))
 }
 
@@ -316,7 +316,7 @@ pub struct SphSettings {
 
 /// Reads `sph.length_scale_m` and `sph.neighbours` from a resolved config.
 pub fn read_sph_settings(path: &Path) -> Result<SphSettings> {
-    let text = crate::io::limits::read_config_text(path, "config file")?;
+    let text = crate::base::limits::read_config_text(path, "config file")?;
     parse_sph_settings(&text).with_context(|| format!("invalid config file {}", path.display()))
 }
 

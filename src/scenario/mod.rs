@@ -56,7 +56,7 @@ const MAX_BASE_DEPTH: usize = 8;
 fn load_table(spec: &str, dir: &Path, depth: usize) -> Result<(toml::Table, String)> {
     let candidate = dir.join(spec);
     let (text, origin, here) = if candidate.exists() {
-        let text = crate::io::limits::read_config_text(&candidate, "config file")?;
+        let text = crate::base::limits::read_config_text(&candidate, "config file")?;
         let parent = candidate.parent().unwrap_or(Path::new(".")).to_path_buf();
         (text, format!("config file {}", candidate.display()), parent)
     } else if let Some(text) = builtin(spec) {

@@ -152,7 +152,7 @@ pub struct VariantResult {
 impl SweepFile {
     /// Read and check a sweep file.
     pub fn load(path: &Path) -> Result<SweepFile> {
-        let text = crate::io::limits::read_config_text(path, "sweep file")?;
+        let text = crate::base::limits::read_config_text(path, "sweep file")?;
         let f: SweepFile = toml::from_str(&text)
             .map_err(|e| anyhow::anyhow!("sweep file {}: {e}", path.display()))?;
         for v in &f.vary {

@@ -86,7 +86,8 @@ impl GrowthTable {
         if spec == "builtin:placeholder" {
             return Self::parse(BUILTIN_GROWTH_TABLE, spec);
         }
-        let text = crate::io::limits::read_text_input(std::path::Path::new(spec), "growth table")?;
+        let text =
+            crate::base::limits::read_text_input(std::path::Path::new(spec), "growth table")?;
         Self::parse(&text, spec)
     }
 

@@ -142,7 +142,7 @@ pub fn bins(pairs: &[Pair], size_m: f64) -> BTreeMap<(i64, i64, i32), Vec<Pair>>
 }
 
 fn median(mut v: Vec<f64>) -> Option<f64> {
-    crate::numeric::median(&mut v)
+    crate::base::numeric::median(&mut v)
 }
 
 /// RMSD of model against buoy (eq 14), m/s.
