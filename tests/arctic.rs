@@ -217,7 +217,7 @@ fn analysed_geostrophic_wind_matches_the_buoy_winds() {
         &["time.start=2024-01-10".into(), "time.end=2024-01-13".into()],
     )
     .unwrap();
-    let proj = sphice::geo::Projection::from_config(&cfg);
+    let proj = sphice::geo::Projection::from_section(&cfg.geo);
     let analysis = slp::SlpAnalysis {
         source: slp::PressureSource::Reanalysis,
         smoothing: 1e-3,
@@ -225,7 +225,7 @@ fn analysed_geostrophic_wind_matches_the_buoy_winds() {
         max_gap_s: 1.5 * 86_400.0,
         rho_air: cfg.physics.rho_air,
     };
-    let grid = sphice::forcing::slp_grid(&cfg, 100e3);
+    let grid = sphice::forcing::slp_grid(&cfg.forcing_setting(), 100e3);
     let field = slp::geostrophic_from_buoys(
         &records,
         &proj,

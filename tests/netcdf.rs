@@ -157,7 +157,7 @@ ymax_m = 1000000.0
 
 fn wind_field(wind: &str) -> anyhow::Result<Box<dyn VectorField>> {
     let cfg = polar_config(wind, "2026-03-25", "2026-03-25T06:00:00")?;
-    forcing::from_config(&cfg, &cfg.wind, Role::Wind)
+    forcing::from_section(&cfg.forcing_setting(), &cfg.wind, Role::Wind)
 }
 
 #[test]
@@ -350,7 +350,7 @@ fn surface_winds_carry_their_own_drag_and_turning() {
 
 fn err_of(wind: &str, start: &str, end: &str) -> String {
     let cfg = polar_config(wind, start, end).unwrap();
-    match forcing::from_config(&cfg, &cfg.wind, Role::Wind) {
+    match forcing::from_section(&cfg.forcing_setting(), &cfg.wind, Role::Wind) {
         Ok(_) => panic!("expected an error for {wind}"),
         Err(e) => format!("{e:#}"),
     }
@@ -410,7 +410,7 @@ fn fnoc_monthly_winds_drive_a_polar_box() {
         "1982-03-01",
     )
     .unwrap();
-    let w = forcing::from_config(&cfg, &cfg.wind, Role::Wind).unwrap();
+    let w = forcing::from_section(&cfg.forcing_setting(), &cfg.wind, Role::Wind).unwrap();
     // monthly-mean winds are a few m/s at most
     let mut max = 0.0f64;
     for i in -9..=9 {
@@ -532,7 +532,7 @@ ymax_m = 2600000.0
 "#
     );
     let cfg = Config::from_toml_str(&toml, &[]).unwrap();
-    let proj = Projection::from_config(&cfg);
+    let proj = Projection::from_section(&cfg.geo);
     let c = sphice::scenario::build(&cfg).unwrap().cells;
     let lat = (0..c.len())
         .map(|i| proj.to_latlon(c.x[i], c.y[i]).0)

@@ -21,7 +21,7 @@ fn a_cell_keeps_the_tag_of_its_region_of_origin() {
     names.push("elsewhere".into());
     assert_eq!(t.regions, names);
     // the region polygons, projected here independently of the model's tagging
-    let proj = Projection::from_config(&cfg);
+    let proj = Projection::from_section(&cfg.geo);
     let rings: Vec<Vec<[f64; 2]>> = regions
         .iter()
         .map(|r| {

@@ -46,9 +46,11 @@ use chrono::NaiveDateTime;
 use serde::{Deserialize, Serialize};
 
 use crate::cells::Cells;
-use crate::config::{AssimilateConfig, AssimilateMode, Config};
+mod options;
+
 use crate::geo::Projection;
 use crate::io::iabp::BuoyRecord;
+pub use options::{AssimilateConfig, AssimilateMode};
 
 /// A number in [0, 1) from a buoy id and a seed: FNV-1a over the id's bytes, then the
 /// SplitMix64 finaliser with the seed.
@@ -440,25 +442,32 @@ pub struct Assimilation {
 }
 
 impl Assimilation {
-    /// The assimilation a configuration asks for (`None` for mode `none`), with its buoys read.
-    pub fn from_config(cfg: &Config) -> Result<Option<Assimilation>> {
-        let a = &cfg.assimilate;
+    /// The assimilation an `[assimilate]` section asks for (`None` for mode `none`), with its
+    /// buoys read, in the plane of `proj` for a run starting at `start`.
+    pub fn from_section(
+        a: &AssimilateConfig,
+        proj: &Projection,
+        start: NaiveDateTime,
+    ) -> Result<Option<Assimilation>> {
         if a.mode == AssimilateMode::None {
             return Ok(None);
         }
         let records = load_buoys(&a.buoys)?;
-        Ok(Some(Self::from_records(cfg, &records)))
+        Ok(Some(Self::from_records(a, proj, start, &records)))
     }
 
-    /// As [`Assimilation::from_config`], from buoy records already read.
-    pub fn from_records(cfg: &Config, records: &[BuoyRecord]) -> Assimilation {
-        let a = &cfg.assimilate;
+    /// As [`Assimilation::from_section`], from buoy records already read.
+    pub fn from_records(
+        a: &AssimilateConfig,
+        proj: &Projection,
+        start: NaiveDateTime,
+        records: &[BuoyRecord],
+    ) -> Assimilation {
         let split = Split::for_config(a, records);
-        let proj = Projection::from_config(cfg);
         let obs = Observations::new(
             records,
-            &proj,
-            cfg.start(),
+            proj,
+            start,
             |id| !split.is_withheld(id),
             &ObsLimits::of(a),
         );

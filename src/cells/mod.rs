@@ -2,7 +2,10 @@
 //! structure-of-arrays, and the bookkeeping of the cell lifecycle (creation ids; removal, merging
 //! and creation rules arrive with the thermodynamics).
 
+mod options;
 pub mod voronoi;
+
+pub use options::{AreaUpdate, CellsConfig, MergeRule};
 
 /// All moving ice cells.
 #[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -46,12 +49,7 @@ pub struct Origin {
 /// (SPEC §9). The merged cell keeps the id and origin time/position of the partner with more
 /// ice volume, and takes the ice-area-weighted origin mix. Returns the (kept, gone) id pairs
 /// and the keep flags; the caller drops the gone cells ([`Cells::retain`]).
-pub fn merge_close(
-    cells: &mut Cells,
-    dist: f64,
-    rule: crate::config::MergeRule,
-) -> (Vec<(u64, u64)>, Vec<bool>) {
-    use crate::config::MergeRule;
+pub fn merge_close(cells: &mut Cells, dist: f64, rule: MergeRule) -> (Vec<(u64, u64)>, Vec<bool>) {
     let n = cells.len();
     let mut pairs: Vec<(f64, usize, usize)> = vec![];
     // a uniform grid of buckets of size `dist` keeps this O(n)
@@ -357,7 +355,7 @@ mod tests {
             s
         };
         let before = sums(&c);
-        let (merged, keep) = merge_close(&mut c, 40e3, crate::config::MergeRule::Conserving);
+        let (merged, keep) = merge_close(&mut c, 40e3, MergeRule::Conserving);
         c.retain(&keep);
         // the closest pair (0 and 1, 30 km) goes first; 2 is 35 km from 1 but 1 is taken
         assert_eq!(merged, vec![(0, 1)]);
@@ -375,7 +373,7 @@ mod tests {
         assert!((c.origin[0].mix[0] - 0.75).abs() < 1e-12);
         // the survivors are now more than 40 km apart: nothing more merges
         assert!(
-            merge_close(&mut c, 40e3, crate::config::MergeRule::Conserving)
+            merge_close(&mut c, 40e3, MergeRule::Conserving)
                 .0
                 .is_empty()
         );
@@ -387,7 +385,7 @@ mod tests {
         c.push(cell(0.0, 1e10, 2.0, 1.0, 0.0));
         c.push(cell(10e3, 0.5e10, 1.0, 1.0, 0.0));
         let v0 = c.volume();
-        let (_, keep) = merge_close(&mut c, 40e3, crate::config::MergeRule::Mean);
+        let (_, keep) = merge_close(&mut c, 40e3, MergeRule::Mean);
         c.retain(&keep);
         assert_eq!(c.h[0], 1.5);
         assert!((c.volume() - v0).abs() > 0.01 * v0);

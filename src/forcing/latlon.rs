@@ -11,10 +11,11 @@
 use anyhow::{Result, anyhow, bail};
 use chrono::NaiveDateTime;
 
+use super::Setting;
 use super::slp::{Geostrophic, GridSpec, GriddedField};
 use crate::base::ring::in_ring;
-use crate::config::{Config, DomainKind, format_time};
-use crate::geo::Projection;
+use crate::base::time::format_time;
+use crate::geo::{DomainKind, Projection};
 use crate::io::netcdf::{CoordNames, LatLonFile, Quantity, Stencil, apply, stencil};
 
 /// What a lat/lon file provides.
@@ -35,8 +36,8 @@ pub enum LatLonQuantity {
 }
 
 /// The plane grid of a lat/lon forcing: the domain's bounding box plus two spacings.
-pub fn forcing_grid(cfg: &Config, spacing: f64) -> GridSpec {
-    let (x0, x1, y0, y1) = domain_bbox(cfg);
+pub fn forcing_grid(run: &Setting, spacing: f64) -> GridSpec {
+    let (x0, x1, y0, y1) = domain_bbox(run);
     let m = 2.0 * spacing;
     GridSpec {
         x0: x0 - m,
@@ -47,11 +48,10 @@ pub fn forcing_grid(cfg: &Config, spacing: f64) -> GridSpec {
     }
 }
 
-fn domain_polygon(cfg: &Config) -> Vec<[f64; 2]> {
-    let proj = Projection::from_config(cfg);
-    let d = &cfg.domain;
+fn domain_polygon(run: &Setting) -> Vec<[f64; 2]> {
+    let d = run.domain;
     match d.kind {
-        DomainKind::Region => proj.lonlat_to_xy(&d.region_lonlat),
+        DomainKind::Region => run.projection.lonlat_to_xy(&d.region_lonlat),
         DomainKind::Box => vec![
             [d.xmin_m, d.ymin_m],
             [d.xmax_m, d.ymin_m],
@@ -59,18 +59,14 @@ fn domain_polygon(cfg: &Config) -> Vec<[f64; 2]> {
             [d.xmin_m, d.ymax_m],
         ],
         DomainKind::None => {
-            let g = &cfg.grid;
-            let (x1, y1) = (
-                g.x0_m + (g.nx.max(1) - 1) as f64 * g.dx_m,
-                g.y0_m + (g.ny.max(1) - 1) as f64 * g.dx_m,
-            );
-            vec![[g.x0_m, g.y0_m], [x1, g.y0_m], [x1, y1], [g.x0_m, y1]]
+            let [x0, y0, x1, y1] = run.lattice;
+            vec![[x0, y0], [x1, y0], [x1, y1], [x0, y1]]
         }
     }
 }
 
-fn domain_bbox(cfg: &Config) -> (f64, f64, f64, f64) {
-    let poly = domain_polygon(cfg);
+fn domain_bbox(run: &Setting) -> (f64, f64, f64, f64) {
+    let poly = domain_polygon(run);
     poly.iter().fold(
         (f64::MAX, f64::MIN, f64::MAX, f64::MIN),
         |(x0, x1, y0, y1), p| (x0.min(p[0]), x1.max(p[0]), y0.min(p[1]), y1.max(p[1])),
@@ -78,8 +74,8 @@ fn domain_bbox(cfg: &Config) -> (f64, f64, f64, f64) {
 }
 
 /// Nodes the cells can reach: inside the domain, or one spacing from it.
-fn needed_nodes(cfg: &Config, grid: &GridSpec) -> Vec<bool> {
-    let poly = domain_polygon(cfg);
+fn needed_nodes(run: &Setting, grid: &GridSpec) -> Vec<bool> {
+    let poly = domain_polygon(run);
     let s = grid.dx;
     let mut out = Vec::with_capacity(grid.nx * grid.ny);
     for j in 0..grid.ny {
@@ -129,20 +125,20 @@ fn covering_records(
 
 /// Build the forcing field of a lat/lon NetCDF file over the run.
 pub fn from_netcdf(
-    cfg: &Config,
+    run: &Setting,
     path: &str,
     q: &LatLonQuantity,
     names: &CoordNames,
     spacing: f64,
 ) -> Result<GriddedField> {
-    let proj = Projection::from_config(cfg);
+    let proj = run.projection;
     let primary = match q {
         LatLonQuantity::Vector { u_var, .. } => u_var,
         LatLonQuantity::Slp { var } => var,
     };
     let file = LatLonFile::open(std::path::Path::new(path), primary, names)?;
-    let grid = forcing_grid(cfg, spacing);
-    let needed = needed_nodes(cfg, &grid);
+    let grid = forcing_grid(run, spacing);
+    let needed = needed_nodes(run, &grid);
     let stencils: Vec<Option<Stencil>> = (0..grid.ny)
         .flat_map(|j| (0..grid.nx).map(move |i| (i, j)))
         .map(|(i, j)| {
@@ -157,13 +153,13 @@ pub fn from_netcdf(
             .map(|s| s.as_ref().map_or(f64::NAN, |s| apply(s, vals)))
             .collect()
     };
-    let records = covering_records(&file, primary, cfg.start(), cfg.duration_s())?;
+    let records = covering_records(&file, primary, run.start, run.duration_s)?;
     let mut field = GriddedField {
         grid,
         times: vec![],
         data: Vec::with_capacity(records.len() * grid.nx * grid.ny),
     };
-    let geo_op = Geostrophic::new(&grid, &proj, cfg.physics.rho_air);
+    let geo_op = Geostrophic::new(&grid, &proj, run.rho_air);
     for (k, t) in records {
         let nodes: Vec<[f64; 2]> = match q {
             LatLonQuantity::Vector { u_var, v_var } => {

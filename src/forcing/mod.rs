@@ -7,12 +7,40 @@ use std::f64::consts::PI;
 
 use anyhow::{Context, Result};
 
-use crate::config::{Config, DAY_S, VectorFieldConfig};
-use crate::geo::Projection;
+use chrono::NaiveDateTime;
+
+use crate::base::time::DAY_S;
+use crate::geo::{DomainConfig, Projection};
 
 pub mod currents;
 pub mod latlon;
+mod options;
 pub mod slp;
+
+pub use options::{
+    DEFAULT_SLP_MIN_BUOYS, DEFAULT_SLP_SMOOTHING, ForcingConfig, NETCDF_WIND_DRAG,
+    NETCDF_WIND_TURNING_DEG, VectorFieldConfig,
+};
+
+/// Where and when a run is, as the forcing fields need it beyond their own section.
+#[derive(Debug, Clone)]
+pub struct Setting<'a> {
+    /// Map projection of the model plane.
+    pub projection: Projection,
+    /// The basin: the box of the analytic fields, the region a gridded field covers.
+    pub domain: &'a DomainConfig,
+    /// Corners [x0, y0, x1, y1] of the initial lattice, m: what a gridded field covers where no
+    /// basin bounds the cells.
+    pub lattice: [f64; 4],
+    /// The buoy records of the real forcing (`forcing.buoys`).
+    pub buoys: &'a str,
+    /// Air density, kg/m³ (the geostrophic wind of a pressure field).
+    pub rho_air: f64,
+    /// Start of the run.
+    pub start: NaiveDateTime,
+    /// Run length, s.
+    pub duration_s: f64,
+}
 
 /// A vector field (m/s, plane axes) of time `t` (s since start) and position (m).
 pub trait VectorField: Sync + Send {
@@ -162,12 +190,11 @@ pub fn load_buoys(spec: &str) -> Result<Vec<crate::io::iabp::BuoyRecord>> {
 }
 
 /// The SLP-analysis grid: the domain polygon's bounding box plus 300 km, or ±3500 km.
-pub fn slp_grid(cfg: &Config, spacing: f64) -> slp::GridSpec {
-    let proj = Projection::from_config(cfg);
+pub fn slp_grid(run: &Setting, spacing: f64) -> slp::GridSpec {
     let (mut x0, mut x1, mut y0, mut y1) = (-3500e3, 3500e3, -3500e3, 3500e3);
-    if !cfg.domain.region_lonlat.is_empty() {
+    if !run.domain.region_lonlat.is_empty() {
         (x0, x1, y0, y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
-        for [x, y] in proj.lonlat_to_xy(&cfg.domain.region_lonlat) {
+        for [x, y] in run.projection.lonlat_to_xy(&run.domain.region_lonlat) {
             (x0, x1, y0, y1) = (x0.min(x), x1.max(x), y0.min(y), y1.max(y));
         }
         (x0, x1, y0, y1) = (x0 - 300e3, x1 + 300e3, y0 - 300e3, y1 + 300e3);
@@ -183,7 +210,7 @@ pub fn slp_grid(cfg: &Config, spacing: f64) -> slp::GridSpec {
 
 /// Settings of a thin-plate analysis of buoy values, 12-hourly, gaps of at most 36 h.
 fn buoy_analysis(
-    cfg: &Config,
+    run: &Setting,
     source: slp::PressureSource,
     smoothing: f64,
     min_buoys: usize,
@@ -193,40 +220,40 @@ fn buoy_analysis(
         smoothing,
         min_buoys,
         max_gap_s: 1.5 * DAY_S,
-        rho_air: cfg.physics.rho_air,
+        rho_air: run.rho_air,
     }
 }
 
 /// The 2-m air temperature (°C, first component) for the air-temperature thermodynamics: the
 /// buoys' `iTa_2m` in `forcing.buoys`, analysed every 12 h on a 100-km grid.
-pub fn air_temperature(cfg: &Config) -> Result<Box<dyn VectorField>> {
-    let records = load_buoys(&cfg.forcing.buoys)?;
+pub fn air_temperature(run: &Setting) -> Result<Box<dyn VectorField>> {
+    let records = load_buoys(run.buoys)?;
     // the pressure analysis's default smoothing and buoy count
     let analysis = buoy_analysis(
-        cfg,
+        run,
         slp::PressureSource::Reanalysis,
-        crate::config::DEFAULT_SLP_SMOOTHING,
-        crate::config::DEFAULT_SLP_MIN_BUOYS,
+        DEFAULT_SLP_SMOOTHING,
+        DEFAULT_SLP_MIN_BUOYS,
     );
     let f = slp::air_temperature_from_buoys(
         &records,
-        &Projection::from_config(cfg),
-        cfg.start(),
-        cfg.duration_s(),
-        slp_grid(cfg, 100e3),
+        &run.projection,
+        run.start,
+        run.duration_s,
+        slp_grid(run, 100e3),
         &analysis,
     )
-    .with_context(|| format!("air temperature from the buoys in {}", cfg.forcing.buoys))?;
+    .with_context(|| format!("air temperature from the buoys in {}", run.buoys))?;
     Ok(Box::new(f))
 }
 
 /// Build the field a configuration section asks for.
-pub fn from_config(
-    cfg: &Config,
+pub fn from_section(
+    run: &Setting,
     f: &VectorFieldConfig,
     role: Role,
 ) -> Result<Box<dyn VectorField>> {
-    let d = &cfg.domain;
+    let d = run.domain;
     let extent = BoxExtent {
         xmin: d.xmin_m,
         ymin: d.ymin_m,
@@ -243,22 +270,22 @@ pub fn from_config(
             },
             _,
         ) => {
-            let records = load_buoys(&cfg.forcing.buoys)?;
+            let records = load_buoys(run.buoys)?;
             let source = if source == "bp" {
                 slp::PressureSource::Barometer
             } else {
                 slp::PressureSource::Reanalysis
             };
-            let analysis = buoy_analysis(cfg, source, *smoothing, *min_buoys);
+            let analysis = buoy_analysis(run, source, *smoothing, *min_buoys);
             let field = slp::geostrophic_from_buoys(
                 &records,
-                &Projection::from_config(cfg),
-                cfg.start(),
-                cfg.duration_s(),
-                slp_grid(cfg, *grid_spacing_m),
+                &run.projection,
+                run.start,
+                run.duration_s,
+                slp_grid(run, *grid_spacing_m),
                 &analysis,
             )
-            .with_context(|| format!("geostrophic wind from the buoys in {}", cfg.forcing.buoys))?;
+            .with_context(|| format!("geostrophic wind from the buoys in {}", run.buoys))?;
             Box::new(field)
         }
         (VectorFieldConfig::Gridded { file }, _) => {
@@ -302,7 +329,7 @@ pub fn from_config(
                 lon: lon_var.clone(),
             };
             Box::new(
-                latlon::from_netcdf(cfg, file, &q, &names, *grid_spacing_m).with_context(|| {
+                latlon::from_netcdf(run, file, &q, &names, *grid_spacing_m).with_context(|| {
                     format!(
                         "{} forcing from {file}",
                         if role == Role::Wind { "wind" } else { "ocean" }

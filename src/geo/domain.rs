@@ -10,10 +10,10 @@ use std::path::Path;
 use anyhow::{Context, Result, bail};
 use serde_json::{Value, json};
 
+use super::DomainConfig;
 use super::coastline::Coastline;
 use super::{Basin, OpenEdge, Projection};
 use crate::base::ring::{check_simple, clip_to_polygon};
-use crate::config::Config;
 
 /// The committed Natural Earth 1:110m coastline north of 55°N (`sphice prep coastline`).
 pub const BUILTIN_NE110M: &str = include_str!("../../assets/coastline_ne110m.geojson");
@@ -101,8 +101,7 @@ fn resample_ring(ring: &[[f64; 2]], spacing: f64) -> Vec<[f64; 2]> {
 }
 
 /// Build the basin of a region domain.
-pub fn build_region(cfg: &Config, proj: &Projection) -> Result<Basin> {
-    let d = &cfg.domain;
+pub fn build_region(d: &DomainConfig, proj: &Projection) -> Result<Basin> {
     let spacing = d.coast_spacing_m.expect("resolved");
     let coast = load_coastline(&d.coastline)?;
     let polygon = proj.lonlat_to_xy(&d.region_lonlat);

@@ -3,11 +3,16 @@
 //! polygon and its fixed coastal points, SPEC §1.2).
 
 use crate::base::ring::in_ring;
-use crate::config::{Config, DomainKind};
 
 pub mod coastline;
 pub mod domain;
+mod options;
 pub mod projection;
+
+pub use options::{
+    CoastDistanceKind, CoriolisKind, DomainConfig, DomainKind, EllipsoidKind, GeoConfig,
+    OpenBoundary, ProjectionKind,
+};
 pub use projection::{Ellipsoid, OMEGA, Projection};
 
 /// Coriolis parameter f = 2Ω sin φ, 1/s.
@@ -51,13 +56,12 @@ pub struct Basin {
 }
 
 impl Basin {
-    /// Build the basin of a box configuration (region domains are built by
+    /// Build the basin of a box `[domain]` section (region domains are built by
     /// [`domain::build_region`]).
-    pub fn from_config(cfg: &Config) -> Basin {
-        match cfg.domain.kind {
+    pub fn from_section(d: &DomainConfig) -> Basin {
+        match d.kind {
             DomainKind::None | DomainKind::Region => Basin::default(),
             DomainKind::Box => {
-                let d = &cfg.domain;
                 let polygon = vec![
                     [d.xmin_m, d.ymin_m],
                     [d.xmax_m, d.ymin_m],

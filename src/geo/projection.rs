@@ -6,7 +6,7 @@
 //! default, as EPSG:3413), the Hughes 1980 ellipsoid of the older NSIDC SSM/I grids, or a sphere
 //! (e = 0, where the formulas reduce exactly to ρ = R(1 + sin φ_c) tan(π/4 − φ/2)).
 
-use crate::config::{Config, EllipsoidKind, ProjectionKind};
+use super::{EllipsoidKind, GeoConfig, ProjectionKind};
 use std::f64::consts::{FRAC_PI_2, FRAC_PI_4};
 
 /// Earth's rotation rate Ω, 1/s.
@@ -193,15 +193,15 @@ impl CoriolisTable {
 }
 
 impl Projection {
-    /// The projection a configuration asks for (polar stereographic on WGS84).
-    pub fn from_config(cfg: &Config) -> Projection {
-        match cfg.geo.projection {
+    /// The projection a `[geo]` section asks for (polar stereographic on WGS84).
+    pub fn from_section(geo: &GeoConfig) -> Projection {
+        match geo.projection {
             ProjectionKind::Plane => Projection::Plane {
-                lat_deg: cfg.geo.plane_lat_deg,
-                lon_deg: cfg.geo.plane_lon_deg,
+                lat_deg: geo.plane_lat_deg,
+                lon_deg: geo.plane_lon_deg,
             },
             ProjectionKind::PolarStereographic => {
-                Projection::polar_stereographic(match cfg.geo.ellipsoid {
+                Projection::polar_stereographic(match geo.ellipsoid {
                     EllipsoidKind::Wgs84 => Ellipsoid::WGS84,
                     EllipsoidKind::Hughes1980 => Ellipsoid::HUGHES1980,
                     EllipsoidKind::Sphere => Ellipsoid::SPHERE,
@@ -600,12 +600,12 @@ mod tests {
 
     #[test]
     fn from_config_and_plane() {
-        let mut cfg = Config::default();
-        let plane = Projection::from_config(&cfg);
+        let mut cfg = crate::config::Config::default();
+        let plane = Projection::from_section(&cfg.geo);
         assert_eq!(plane.ellipsoid(), None);
         assert_eq!(plane.to_latlon(1e5, 2e5), (80.0, 0.0));
         cfg.geo.projection = ProjectionKind::PolarStereographic;
-        let p = Projection::from_config(&cfg);
+        let p = Projection::from_section(&cfg.geo);
         assert_eq!(p, WGS);
         assert_eq!(p.ellipsoid(), Some(Ellipsoid::WGS84));
     }

@@ -172,7 +172,7 @@ pub fn grid_dir(
     let (cfg, basin, traj) = open_run(dir)?;
     let times: Vec<usize> = (0..traj.times_s.len()).step_by(every.max(1)).collect();
     let g = grid_run(&cfg, &basin, &traj, spacing, length, &times)?;
-    let proj = Projection::from_config(&cfg);
+    let proj = Projection::from_section(&cfg.geo);
     let path = out.map_or_else(|| dir.join("grid.nc"), Path::to_path_buf);
     write_grid_nc(
         &path,
@@ -416,7 +416,7 @@ pub fn grid_daily_dir(
 ) -> Result<GridFields> {
     let (cfg, basin, traj) = open_run(dir)?;
     let g = grid_daily(&cfg, &basin, &traj, spacing, length)?;
-    let proj = Projection::from_config(&cfg);
+    let proj = Projection::from_section(&cfg.geo);
     let path = out.map_or_else(|| dir.join("grid_daily.nc"), Path::to_path_buf);
     write_grid_nc(
         &path,

@@ -11,6 +11,9 @@
 
 use thiserror::Error;
 
+mod kinds;
+pub use kinds::{IntegratorKind, Ros2Jacobian};
+
 pub mod rkc;
 pub mod ros2;
 #[cfg(test)]

@@ -2,7 +2,9 @@
 //! viscous-plastic law with an elliptical yield curve (SPEC §3); [`FreeDrift`] has no stress.
 //! Other laws (Mohr–Coulomb, elastic-plastic) plug in behind the same trait.
 
-use crate::config::{PhysicsConfig, PressureKind, RheologyKind};
+mod options;
+
+pub use options::{PressureKind, RheologyKind};
 
 /// Strain-rate tensor components, 1/s.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -74,19 +76,6 @@ pub struct ViscousPlastic {
 }
 
 impl ViscousPlastic {
-    /// From the physics configuration.
-    pub fn from_config(p: &PhysicsConfig) -> Self {
-        ViscousPlastic {
-            p_star: p.p_star,
-            e: p.ellipse_e,
-            c: p.strength_c,
-            zeta_max_factor: p.zeta_max_factor_s,
-            delta_min: p.delta_min,
-            zeta_min: p.zeta_min,
-            pressure: p.pressure,
-        }
-    }
-
     /// Ice strength P = P* h exp(−C(1 − A)), N/m.
     pub fn strength(&self, h: f64, a: f64) -> f64 {
         self.p_star * h.max(0.0) * (-self.c * (1.0 - a)).exp()
@@ -129,10 +118,10 @@ impl Rheology for ViscousPlastic {
     }
 }
 
-/// The rheology a configuration asks for.
-pub fn from_config(p: &PhysicsConfig) -> Box<dyn Rheology> {
-    match p.rheology {
-        RheologyKind::ViscousPlastic => Box::new(ViscousPlastic::from_config(p)),
+/// The law of `kind`, with the constants `vp` when it is the viscous-plastic one.
+pub fn new(kind: RheologyKind, vp: ViscousPlastic) -> Box<dyn Rheology> {
+    match kind {
+        RheologyKind::ViscousPlastic => Box::new(vp),
         RheologyKind::FreeDrift => Box::new(FreeDrift),
     }
 }
@@ -160,7 +149,7 @@ mod tests {
     }
 
     fn vp() -> ViscousPlastic {
-        ViscousPlastic::from_config(&PhysicsConfig::default())
+        crate::config::PhysicsConfig::default().viscous_plastic()
     }
 
     #[test]

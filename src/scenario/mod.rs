@@ -12,7 +12,6 @@ use crate::config::{Config, IceInit};
 use crate::dynamics::Dynamics;
 use crate::forcing::{self, Role};
 use crate::geo::{Basin, Projection, domain};
-use crate::rheology;
 use crate::sph::NearestPoint;
 
 /// Built-in scenarios: (name, TOML text). They need no external data.
@@ -127,9 +126,9 @@ pub struct Initial {
 /// The basin (domain, coastline, coastal points) of a resolved configuration.
 pub fn basin(cfg: &Config) -> Result<Basin> {
     if cfg.domain.kind == DomainKind::Region {
-        domain::build_region(cfg, &Projection::from_config(cfg))
+        domain::build_region(&cfg.domain, &Projection::from_section(&cfg.geo))
     } else {
-        Ok(Basin::from_config(cfg))
+        Ok(Basin::from_section(&cfg.domain))
     }
 }
 
@@ -191,10 +190,10 @@ pub fn build(cfg: &Config) -> Result<Initial> {
     }
     let dynamics = Dynamics::new(
         cfg,
-        rheology::from_config(&cfg.physics),
-        forcing::from_config(cfg, &cfg.wind, Role::Wind)?,
-        forcing::from_config(cfg, &cfg.ocean, Role::Ocean)?,
-        crate::thermo::from_config(cfg)?,
+        cfg.physics.rheology_law(),
+        forcing::from_section(&cfg.forcing_setting(), &cfg.wind, Role::Wind)?,
+        forcing::from_section(&cfg.forcing_setting(), &cfg.ocean, Role::Ocean)?,
+        crate::thermo::from_section(&cfg.thermo, &cfg.forcing_setting())?,
         basin,
     );
     Ok(Initial { cells, dynamics })
@@ -238,7 +237,7 @@ pub fn lattice_sites(cfg: &Config, basin: &Basin) -> Vec<(usize, [f64; 2])> {
 
 /// The tracing regions of a configuration, projected to the plane.
 pub fn tracing_regions(cfg: &Config) -> Vec<Vec<[f64; 2]>> {
-    let proj = Projection::from_config(cfg);
+    let proj = Projection::from_section(&cfg.geo);
     cfg.tracing
         .regions
         .iter()
@@ -263,7 +262,7 @@ fn initial_compactness(cfg: &Config) -> Result<Option<Vec<Option<f64>>>> {
         .collect();
     let var = a_var.as_deref().unwrap_or("siconc");
     let a = forcing::latlon::fraction_at(
-        &Projection::from_config(cfg),
+        &Projection::from_section(&cfg.geo),
         file,
         var,
         &Default::default(),

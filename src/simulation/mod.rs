@@ -221,7 +221,11 @@ impl Simulation {
     /// Build the initial state of a resolved configuration.
     pub fn new(mut cfg: Config) -> Result<Simulation> {
         let init = scenario::build(&cfg)?;
-        let assimilation = crate::assimilate::Assimilation::from_config(&cfg)?;
+        let assimilation = crate::assimilate::Assimilation::from_section(
+            &cfg.assimilate,
+            &crate::geo::Projection::from_section(&cfg.geo),
+            cfg.start(),
+        )?;
         if let Some(a) = &assimilation {
             // the resolved configuration records the split
             cfg.assimilate.withheld_ids = Some(a.split.withheld.clone());

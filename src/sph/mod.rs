@@ -9,7 +9,11 @@ use std::num::NonZero;
 
 use kiddo::{ImmutableKdTree, SquaredEuclidean};
 
-use crate::config::KernelKind;
+mod options;
+
+pub use options::{
+    AdvectKind, IceSmoothing, KernelKind, SphConfig, StressInterpolation, StressRefKind,
+};
 
 /// A radially symmetric SPH kernel of unit area.
 pub trait Kernel: Sync + Send {

@@ -6,7 +6,9 @@
 use anyhow::{Context, Result, bail, ensure};
 use chrono::{Datelike, NaiveDateTime};
 
-use crate::config::{Config, DivergenceUpdate, MonthInterpolation, ThermoSources};
+mod options;
+
+pub use options::{DivergenceUpdate, MonthInterpolation, ThermoConfig, ThermoSources};
 
 /// The committed placeholder growth table (SPEC §6.2), cm/day.
 pub const BUILTIN_GROWTH_TABLE: &str = include_str!("../../assets/growth_table_placeholder.csv");
@@ -261,22 +263,25 @@ impl Thermodynamics for AirTemperature {
     }
 }
 
-/// The thermodynamics a configuration asks for.
-pub fn from_config(cfg: &Config) -> Result<Box<dyn Thermodynamics>> {
-    Ok(match cfg.thermo.sources {
+/// The thermodynamics a `[thermo]` section asks for, over the run `run`.
+pub fn from_section(
+    t: &ThermoConfig,
+    run: &crate::forcing::Setting,
+) -> Result<Box<dyn Thermodynamics>> {
+    Ok(match t.sources {
         ThermoSources::None => Box::new(NoSources),
         ThermoSources::GrowthTable => Box::new(Hibler {
-            table: GrowthTable::load(&cfg.thermo.growth_table)
+            table: GrowthTable::load(&t.growth_table)
                 .context("config key `thermo.growth_table`")?,
-            h_lead: cfg.thermo.h_lead_m,
-            start: cfg.start(),
-            months: cfg.thermo.month_interpolation,
+            h_lead: t.h_lead_m,
+            start: run.start,
+            months: t.month_interpolation,
         }),
         ThermoSources::AirTemperature => Box::new(AirTemperature {
-            air: crate::forcing::air_temperature(cfg)
+            air: crate::forcing::air_temperature(run)
                 .context("the air temperature of `thermo.sources = \"air-temperature\"`")?,
-            h_lead: cfg.thermo.h_lead_m,
-            start: cfg.start(),
+            h_lead: t.h_lead_m,
+            start: run.start,
         }),
     })
 }

@@ -700,9 +700,13 @@ pub fn validate_dir_with(
         // validate's own: all buoys
         None => (records, None),
     };
-    let proj = Projection::from_config(&cfg);
-    let wind = crate::forcing::from_config(&cfg, &cfg.wind, crate::forcing::Role::Wind)
-        .context("the run's wind, for the wind baseline")?;
+    let proj = Projection::from_section(&cfg.geo);
+    let wind = crate::forcing::from_section(
+        &cfg.forcing_setting(),
+        &cfg.wind,
+        crate::forcing::Role::Wind,
+    )
+    .context("the run's wind, for the wind baseline")?;
     let read = |d: &std::path::Path, what: &str| {
         Trajectories::read(&d.join("trajectories.nc")).with_context(|| format!("the {what} run"))
     };

@@ -1,0 +1,69 @@
+//! Resolution: every optional length filled from the cell spacing Δx in Table 1's ratios, the
+//! NetCDF fields' default variables and surface-wind stress, and the renamed keys of older
+//! files mapped to their successors, so the resolved configuration holds every number a run
+//! uses.
+
+use super::Config;
+use crate::config::IceInit;
+use crate::forcing::{NETCDF_WIND_DRAG, NETCDF_WIND_TURNING_DEG, VectorFieldConfig};
+use crate::sph::IceSmoothing;
+
+impl Config {
+    /// Fill every optional length from the cell spacing Δx in Table 1's ratios.
+    pub fn resolve(&mut self) {
+        if let Some(shepard) = self.sph.smooth_ice_shepard.take() {
+            self.sph.ice_smoothing = if shepard {
+                IceSmoothing::Shepard
+            } else {
+                IceSmoothing::Literal
+            };
+        }
+        let dx = self.grid.dx_m;
+        let fill = |o: &mut Option<f64>, v: f64| {
+            if o.is_none() {
+                *o = Some(v);
+            }
+        };
+        fill(&mut self.sph.length_scale_m, 1.5 * dx);
+        fill(&mut self.sph.smoothing_length_m, dx);
+        let l = self.sph.length_scale_m.expect("just filled");
+        fill(&mut self.sph.advect_length_m, l);
+        fill(&mut self.domain.coast_spacing_m, 0.25 * dx);
+        fill(&mut self.domain.coast_area_m2, 0.25 * dx * dx);
+        fill(&mut self.domain.stress_offset_m, 0.25 * dx);
+        fill(&mut self.domain.merge_distance_m, 0.4 * dx);
+        fill(&mut self.domain.min_coast_distance_m, 0.5 * dx);
+        fill(&mut self.physics.coast_force_length_m, 0.25 * dx);
+        fill(&mut self.physics.coast_force_rmin_m, 0.025 * dx);
+        fill(&mut self.physics.coast_force_rcut_m, 2.0 * dx);
+        fill(&mut self.cells.create_distance_m, 0.75 * dx);
+        fill(&mut self.watchdog.min_substep_s, self.time.min_substep_s);
+        if let IceInit::Gridded {
+            a_file: Some(_),
+            a_var,
+            ..
+        } = &mut self.ice
+        {
+            a_var.get_or_insert_with(|| "siconc".into());
+        }
+        for (section, f) in [("wind", &mut self.wind), ("ocean", &mut self.ocean)] {
+            if let VectorFieldConfig::Netcdf {
+                u_var,
+                v_var,
+                slp_var,
+                drag,
+                turning_deg,
+                ..
+            } = f
+                && slp_var.is_none()
+            {
+                u_var.get_or_insert_with(|| "u10".into());
+                v_var.get_or_insert_with(|| "v10".into());
+                if section == "wind" {
+                    fill(drag, NETCDF_WIND_DRAG);
+                    fill(turning_deg, NETCDF_WIND_TURNING_DEG);
+                }
+            }
+        }
+    }
+}

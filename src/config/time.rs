@@ -1,0 +1,59 @@
+//! The `[time]` section: time span, full step, tolerances and guards of the adaptive integrators
+//! (docs/model.md §8.1).
+
+use serde::{Deserialize, Serialize};
+
+use crate::base::time::DAY_S;
+use crate::integrate::{IntegratorKind, Ros2Jacobian, StepControl};
+
+/// Time span, full step, RKF45 tolerances and guards (docs/model.md §8.1).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct TimeConfig {
+    /// Start, ISO date or datetime (UTC), e.g. `2024-01-01` or `2024-01-01T00:00:00`.
+    pub start: String,
+    /// End, ISO date or datetime (UTC).
+    pub end: String,
+    /// Full step Δt = output interval, s (Table 1: 0.5 day).
+    pub full_step_s: f64,
+    /// RKF45 absolute tolerance on positions, m (Table 1: 25 m).
+    pub tol_position_m: f64,
+    /// RKF45 absolute tolerance on velocities, m/s (Table 1: 1e-4).
+    pub tol_velocity_ms: f64,
+    /// First RKF45 sub-step, s **[DEC]** 600 s.
+    pub initial_substep_s: f64,
+    /// Smallest allowed sub-step, s **[DEC]** 1 s.
+    pub min_substep_s: f64,
+    /// Largest number of sub-steps in one full step **[DEC]** 20 000.
+    pub max_substeps: usize,
+    /// Neighbour lists are rebuilt at this interval, s (paper: once per day).
+    pub neighbour_refresh_s: f64,
+    /// Time integrator of positions and velocities.
+    pub integrator: IntegratorKind,
+    /// Step-size controller of RKF45 and ROS2 (`elementary`, the classic 0.9 E^{−1/k} with
+    /// k = 5 for RKF45 and 2 for ROS2, or `pi`, Gustafsson's proportional-integral one).
+    pub step_control: StepControl,
+    /// What ROS2 treats implicitly in each cell's 2 × 2 velocity block: `drag` (the water
+    /// drag and any nudging) or `drag-and-stress` (and the cell's own stress self-coupling
+    /// where it damps).
+    pub ros2_jacobian: Ros2Jacobian,
+}
+
+impl Default for TimeConfig {
+    fn default() -> Self {
+        Self {
+            start: "2000-01-01".into(),
+            end: "2000-01-06".into(),
+            full_step_s: 0.5 * DAY_S,
+            tol_position_m: 25.0,
+            tol_velocity_ms: 1e-4,
+            initial_substep_s: 600.0,
+            min_substep_s: 1.0,
+            max_substeps: 20_000,
+            neighbour_refresh_s: DAY_S,
+            integrator: IntegratorKind::Rkf45,
+            step_control: StepControl::Elementary,
+            ros2_jacobian: Ros2Jacobian::Drag,
+        }
+    }
+}

@@ -1,0 +1,35 @@
+//! The integrator options of the `[time]` section: which time integrator advances the cells and
+//! what ROS2 treats implicitly.
+
+use serde::{Deserialize, Serialize};
+
+/// The cell-local Jacobian of the ROS2 integrator (`time.ros2_jacobian`). ROS2 is a W-method:
+/// second order for any Jacobian, so the choice changes the step sizes it can take, not what
+/// it converges to.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Ros2Jacobian {
+    /// The linearised water drag and any assimilation nudging.
+    #[default]
+    Drag,
+    /// Also ∂(stress divergence)/∂(own velocity) of each cell
+    /// ([`crate::dynamics::Dynamics::stress_self_jacobian`]), where its eigenvalues have no
+    /// positive real part: the stiffness of a dissipative stress (`sph.stress_ref =
+    /// "interpolated"`) at fine resolution.
+    DragAndStress,
+}
+
+/// The time integrator.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum IntegratorKind {
+    /// Adaptive Runge–Kutta–Fehlberg 4(5), as in the paper.
+    #[default]
+    Rkf45,
+    /// Adaptive second-order Runge–Kutta–Chebyshev: many cheap stages, stable far beyond
+    /// RKF45's step where the viscous-plastic law is stiff.
+    Rkc,
+    /// Adaptive second-order Rosenbrock–W (ROS2) with each cell's water drag and nudging
+    /// linearised and implicit: not held to RKF45's drag-stability limit.
+    Ros2,
+}

@@ -1,0 +1,131 @@
+//! The `[sph]` section: the kernel convention, length scales, smoothing and the choices of the
+//! stress-point sums (docs/model.md §2–§4).
+
+use serde::{Deserialize, Serialize};
+
+/// Interpolation of h and A to the stress points (docs/model.md §4.1 step 1).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum StressInterpolation {
+    /// The un-normalised eq-2 sum Σ a W f (SPEC literal). Over the 20 neighbours at L = 1.5Δx
+    /// its gain is about 0.94, so a compact pack (A = 1) gets A_p ≈ 0.94 and, through
+    /// exp(−C(1 − A)), only 30 % of its strength.
+    #[default]
+    Literal,
+    /// Shepard-normalised Σ a W f / Σ a W: exact for uniform fields, biased toward the parent
+    /// cell for gradients (85 % of a linear thickness gradient at the stress points).
+    Shepard,
+    /// Moving least squares, linear: exact for linear fields; A clipped to [0, 1], h ≥ 0.
+    Linear,
+}
+
+/// Kernel convention (docs/model.md §2.1 **[FLAG]**).
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum KernelKind {
+    /// W = exp(−r²/L²)/(πL²) (Monaghan 1992; 1/e radius = L).
+    #[default]
+    Gaussian,
+    /// W = exp(−r²/2L²)/(2πL²) (L = standard deviation).
+    GaussianStd,
+}
+
+/// Reference velocity in the strain-rate sums at stress points (docs/model.md §2.3 **[DEC]**).
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum StressRefKind {
+    /// f_ref = velocity of the parent cell.
+    #[default]
+    Parent,
+    /// f_ref = SPH-interpolated velocity at the stress point.
+    Interpolated,
+}
+
+/// The advecting velocity û of eqs (6)–(7) (docs/model.md §4.2 **[FLAG]**).
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum AdvectKind {
+    /// Shepard-normalised SPH smooth over the cell's neighbours, coastal points included.
+    #[default]
+    Sph,
+    /// The cell's own velocity.
+    Own,
+}
+
+/// SPH operator settings (docs/model.md §2).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct SphConfig {
+    /// Kernel convention.
+    pub kernel: KernelKind,
+    /// SPH length scale L for strain rates and interpolation, m (Table 1: 150 km; default 1.5Δx).
+    pub length_scale_m: Option<f64>,
+    /// Smoothing length scale L_smth, m (Table 1: 100 km; default Δx).
+    pub smoothing_length_m: Option<f64>,
+    /// Smooth velocities once per full step (false = the "L_smth none" row of Table 2).
+    pub smooth_velocity: bool,
+    /// Smooth h and A once per full step.
+    pub smooth_ice: bool,
+    /// Number of neighbours (Table 1: 20).
+    pub neighbours: usize,
+    /// Shepard-normalise the velocity smoothing sums **[DEC]** false.
+    pub shepard: bool,
+    /// How h and A are interpolated to the stress points **[DEC]**.
+    pub stress_interpolation: StressInterpolation,
+    /// Replace ∇W by M⁻¹∇W in gradient sums **[DEC]** false.
+    pub gradient_correction: bool,
+    /// Reference velocity at stress points.
+    pub stress_ref: StressRefKind,
+    /// Advecting velocity.
+    pub advect: AdvectKind,
+    /// Length scale of the SPH advecting velocity û, m **[FLAG]** (default L).
+    pub advect_length_m: Option<f64>,
+    /// Include coastal points (u = 0) in û **[DEC]** true.
+    pub advect_coast: bool,
+    /// How h and A are smoothed **[DEC]** Shepard.
+    pub ice_smoothing: IceSmoothing,
+    /// The key `ice_smoothing` replaced (true: `shepard`, false: `literal`); read from older
+    /// `config.toml` files and checkpoints, never written.
+    #[serde(skip_serializing)]
+    pub smooth_ice_shepard: Option<bool>,
+}
+
+/// The smoothing of h and A once per full step (docs/model.md §3).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum IceSmoothing {
+    /// Shepard-normalised Σ a W f / Σ a W over the cells **[DEC]**. It does not conserve
+    /// volume: where cell area and thickness are correlated its weighted mean leans toward the
+    /// large cells' values, and the ten-year FNOC run gained 2 400–6 700 km³ a year this way.
+    #[default]
+    Shepard,
+    /// The un-normalised sum Σ a W f (the paper's literal eq 2).
+    Literal,
+    /// Pairwise exchange: a_i h_i gains a_i a_j W_ij (h_j − h_i)/max(D_i, D_j) from every
+    /// neighbour j and j loses the same, D = Σ a W over the pair's neighbourhood. Conserves
+    /// Σ a h and Σ a A to rounding, keeps values between their neighbours' (so h ≥ 0 and
+    /// 0 ≤ A ≤ 1), and leaves uniform fields alone.
+    Conserving,
+}
+
+impl Default for SphConfig {
+    fn default() -> Self {
+        Self {
+            kernel: KernelKind::Gaussian,
+            length_scale_m: None,
+            smoothing_length_m: None,
+            smooth_velocity: true,
+            smooth_ice: true,
+            neighbours: 20,
+            shepard: false,
+            stress_interpolation: StressInterpolation::default(),
+            gradient_correction: false,
+            stress_ref: StressRefKind::Parent,
+            advect: AdvectKind::Sph,
+            advect_length_m: None,
+            advect_coast: true,
+            ice_smoothing: IceSmoothing::Shepard,
+            smooth_ice_shepard: None,
+        }
+    }
+}
