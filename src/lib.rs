@@ -5,9 +5,19 @@
 //! Smoothed Particle Hydrodynamics sums over their neighbours and whose internal stress comes from
 //! a viscous-plastic rheology with an elliptical yield curve.
 //!
-//! Modules in dependency order: [`config`] → [`geo`] → [`sph`] → [`rheology`] → [`forcing`] →
-//! [`thermo`] → [`cells`] → [`dynamics`] → [`integrate`] → [`scenario`] → [`io`] →
-//! [`simulation`] (with [`assimilate`] nudging it toward buoys), with [`bench`] timing the whole.
+//! Modules from the bottom up; each imports only modules before it (tests aside):
+//!
+//! [`base`] → [`geo`] → [`sph`] → [`rheology`] → [`cells`] → [`io`] → [`forcing`] → [`thermo`] →
+//! [`integrate`] → [`assimilate`] → [`config`] → [`dynamics`] → [`scenario`] → [`simulation`] →
+//! [`grid`] → [`validate`] → [`plot`] → [`sweep`] → [`bench`].
+//!
+//! [`base`] imports nothing from the crate. Each module below [`config`] owns its options and,
+//! where one module reads a whole section, that section's schema (`[sph]` in [`sph`], `[cells]`
+//! in [`cells`], …); it takes sections or numbers, never a [`config::Config`], which gathers the
+//! sections and re-exports them. The sections several modules read (time, physics, grid, ice,
+//! output, watchdog, tracing, scenario) are files of [`config`]. Known exceptions, being
+//! removed: [`io::iabp`] reads the built-in buoys through [`forcing::load_buoys`], and
+//! [`simulation`], [`grid`], [`validate`] and [`plot`] still import one another.
 #![warn(missing_docs)]
 
 pub mod assimilate;
@@ -30,6 +40,7 @@ pub mod sweep;
 pub mod thermo;
 pub mod validate;
 
+/// [`base::numeric`] at its former path, which the integrators still use.
 pub use base::numeric;
 
 /// The crate version, recorded in every output.

@@ -1,4 +1,4 @@
-//! Run configuration: the [`Config`] of a run, read from a TOML file ([`Config::load`]), text
+//! Run configuration: the [`Config`] of a run, read from a TOML file ([`Config::read`]), text
 //! ([`Config::from_toml_str`]) or table ([`Config::from_table`]). Each section's schema and
 //! defaults (Table 1 of Lindsay & Stern 2004 and the **[DEC]** choices of docs/model.md) live with
 //! the module that owns it (`[sph]` in [`crate::sph`], `[cells]` in [`crate::cells`], …) and are
@@ -101,10 +101,15 @@ pub struct Config {
 
 impl Config {
     /// Read a TOML file, apply `--set key=value` overrides, deserialize, resolve and validate.
-    pub fn load(path: &Path, overrides: &[String]) -> Result<Config> {
+    pub fn read(path: &Path, overrides: &[String]) -> Result<Config> {
         let text = crate::base::limits::read_config_text(path, "config file")?;
         Self::from_toml_str(&text, overrides)
             .with_context(|| format!("in config file {}", path.display()))
+    }
+
+    /// [`Config::read`], by the name the callers above the configuration use.
+    pub fn load(path: &Path, overrides: &[String]) -> Result<Config> {
+        Self::read(path, overrides)
     }
 
     /// Parse TOML text, apply overrides, deserialize, resolve and validate.
@@ -269,7 +274,7 @@ mod tests {
 
     #[test]
     fn missing_file_is_named() {
-        let e = Config::load(Path::new("/nonexistent/sphice.toml"), &[]).unwrap_err();
+        let e = Config::read(Path::new("/nonexistent/sphice.toml"), &[]).unwrap_err();
         assert!(format!("{e:#}").contains("/nonexistent/sphice.toml"));
     }
 
