@@ -75,7 +75,7 @@ impl Default for CellsConfig {
 #[serde(rename_all = "kebab-case")]
 pub enum MergeRule {
     /// Area-weighted position, h and A, volume-weighted (a·h) velocity, a = a₁ + a₂: conserves
-    /// area, volume, ice area and momentum (SPEC's recommended option).
+    /// area, volume, ice area and momentum (the recommended option of docs/model.md §9).
     #[default]
     Conserving,
     /// The paper's literal arithmetic means of position, velocity, h and A, a = a₁ + a₂

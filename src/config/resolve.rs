@@ -3,8 +3,7 @@
 //! files mapped to their successors, so the resolved configuration holds every number a run
 //! uses.
 
-use super::Config;
-use crate::config::IceInit;
+use super::{Config, IceInit};
 use crate::forcing::{NETCDF_WIND_DRAG, NETCDF_WIND_TURNING_DEG, VectorFieldConfig};
 use crate::sph::IceSmoothing;
 

@@ -4,10 +4,9 @@
 
 use anyhow::{Context, Result, bail};
 
-use super::Config;
+use super::{Config, IceInit};
 use crate::assimilate::AssimilateMode;
 use crate::base::time::parse_time;
-use crate::config::IceInit;
 use crate::forcing::VectorFieldConfig;
 use crate::geo::{DomainKind, ProjectionKind};
 use crate::integrate::{IntegratorKind, StepControl};

@@ -7,7 +7,7 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum StressInterpolation {
-    /// The un-normalised eq-2 sum Σ a W f (SPEC literal). Over the 20 neighbours at L = 1.5Δx
+    /// The un-normalised eq-2 sum Σ a W f (docs/model.md §4.1, literally). Over the 20 neighbours at L = 1.5Δx
     /// its gain is about 0.94, so a compact pack (A = 1) gets A_p ≈ 0.94 and, through
     /// exp(−C(1 − A)), only 30 % of its strength.
     #[default]
