@@ -1,6 +1,9 @@
 //! The `[assimilate]` section: what the assimilation of buoy drift does and its parameters.
 
+use anyhow::{Result, bail};
 use serde::{Deserialize, Serialize};
+
+use crate::base::check::{nonneg, positive};
 
 /// What the assimilation of buoy drift (issue 11, [`crate::assimilate`]) does.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -74,5 +77,34 @@ impl Default for AssimilateConfig {
             seed: 0,
             withheld_ids: None,
         }
+    }
+}
+
+impl AssimilateConfig {
+    /// Check the ranges, and that a position-mode window is at least the full step
+    /// `full_step_s`; errors name the key.
+    pub fn check(&self, full_step_s: f64) -> Result<()> {
+        positive("assimilate.length_scale_m", self.length_scale_m)?;
+        positive("assimilate.timescale_s", self.timescale_s)?;
+        positive("assimilate.window_s", self.window_s)?;
+        positive("assimilate.max_age_s", self.max_age_s)?;
+        positive("assimilate.max_interval_s", self.max_interval_s)?;
+        positive("assimilate.max_speed_ms", self.max_speed_ms)?;
+        nonneg("assimilate.coast_taper_m", self.coast_taper_m)?;
+        if self.mode == AssimilateMode::Position && self.window_s < full_step_s {
+            bail!(
+                "config key `assimilate.window_s` = {} s is shorter than the full step `time.full_step_s` = {} s: \
+             the misfit, measured once per full step, would be over-corrected and grow (use at least one full step)",
+                self.window_s,
+                full_step_s
+            );
+        }
+        if !(0.0..1.0).contains(&self.withhold_fraction) {
+            bail!(
+                "config key `assimilate.withhold_fraction` must be in [0, 1), got {}",
+                self.withhold_fraction
+            );
+        }
+        Ok(())
     }
 }

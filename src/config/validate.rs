@@ -5,27 +5,14 @@
 use anyhow::{Context, Result, bail};
 
 use super::{Config, IceInit};
-use crate::assimilate::AssimilateMode;
+use crate::base::check::{nonneg, positive, resolved};
 use crate::base::time::parse_time;
-use crate::forcing::VectorFieldConfig;
 use crate::geo::{DomainKind, ProjectionKind};
 use crate::integrate::{IntegratorKind, StepControl};
 
 impl Config {
     /// Check ranges and consistency; errors name the key and what was expected.
     pub fn validate(&self) -> Result<()> {
-        fn positive(key: &str, v: f64) -> Result<()> {
-            if !(v.is_finite() && v > 0.0) {
-                bail!("config key `{key}` must be a positive number, got {v}");
-            }
-            Ok(())
-        }
-        fn nonneg(key: &str, v: f64) -> Result<()> {
-            if !(v.is_finite() && v >= 0.0) {
-                bail!("config key `{key}` must be a non-negative number, got {v}");
-            }
-            Ok(())
-        }
         let t = &self.time;
         positive("time.full_step_s", t.full_step_s)?;
         positive("time.tol_position_m", t.tol_position_m)?;
@@ -81,55 +68,24 @@ impl Config {
                 bail!("config key `{k}` must be finite, got {v}");
             }
         }
-        let opt = |k: &str, v: Option<f64>| positive(k, v.unwrap_or(f64::NAN));
-        opt("physics.coast_force_length_m", p.coast_force_length_m)?;
-        opt("physics.coast_force_rmin_m", p.coast_force_rmin_m)?;
-        opt("physics.coast_force_rcut_m", p.coast_force_rcut_m)?;
-        let s = &self.sph;
-        opt("sph.length_scale_m", s.length_scale_m)?;
-        opt("sph.smoothing_length_m", s.smoothing_length_m)?;
-        opt("sph.advect_length_m", s.advect_length_m)?;
-        if s.neighbours < 3 {
-            bail!(
-                "config key `sph.neighbours` must be at least 3, got {}",
-                s.neighbours
-            );
-        }
+        resolved("physics.coast_force_length_m", p.coast_force_length_m)?;
+        resolved("physics.coast_force_rmin_m", p.coast_force_rmin_m)?;
+        resolved("physics.coast_force_rcut_m", p.coast_force_rcut_m)?;
+        self.sph.check()?;
         let g = &self.grid;
         positive("grid.dx_m", g.dx_m)?;
         if g.nx == 0 || g.ny == 0 {
             bail!("config keys `grid.nx` and `grid.ny` must be at least 1");
         }
         let d = &self.domain;
-        opt("domain.coast_spacing_m", d.coast_spacing_m)?;
-        opt("domain.coast_area_m2", d.coast_area_m2)?;
-        opt("domain.stress_offset_m", d.stress_offset_m)?;
-        opt("domain.merge_distance_m", d.merge_distance_m)?;
-        opt("cells.create_distance_m", self.cells.create_distance_m)?;
-        opt("watchdog.min_substep_s", self.watchdog.min_substep_s)?;
+        resolved("domain.coast_spacing_m", d.coast_spacing_m)?;
+        resolved("domain.coast_area_m2", d.coast_area_m2)?;
+        resolved("domain.stress_offset_m", d.stress_offset_m)?;
+        resolved("domain.merge_distance_m", d.merge_distance_m)?;
+        resolved("cells.create_distance_m", self.cells.create_distance_m)?;
+        resolved("watchdog.min_substep_s", self.watchdog.min_substep_s)?;
         positive("watchdog.max_speed_ms", self.watchdog.max_speed_ms)?;
-        let a = &self.assimilate;
-        positive("assimilate.length_scale_m", a.length_scale_m)?;
-        positive("assimilate.timescale_s", a.timescale_s)?;
-        positive("assimilate.window_s", a.window_s)?;
-        positive("assimilate.max_age_s", a.max_age_s)?;
-        positive("assimilate.max_interval_s", a.max_interval_s)?;
-        positive("assimilate.max_speed_ms", a.max_speed_ms)?;
-        nonneg("assimilate.coast_taper_m", a.coast_taper_m)?;
-        if a.mode == AssimilateMode::Position && a.window_s < self.time.full_step_s {
-            bail!(
-                "config key `assimilate.window_s` = {} s is shorter than the full step `time.full_step_s` = {} s: \
-                 the misfit, measured once per full step, would be over-corrected and grow (use at least one full step)",
-                a.window_s,
-                self.time.full_step_s
-            );
-        }
-        if !(0.0..1.0).contains(&a.withhold_fraction) {
-            bail!(
-                "config key `assimilate.withhold_fraction` must be in [0, 1), got {}",
-                a.withhold_fraction
-            );
-        }
+        self.assimilate.check(self.time.full_step_s)?;
         if d.kind == DomainKind::Box && !(d.xmax_m > d.xmin_m && d.ymax_m > d.ymin_m) {
             bail!(
                 "config keys `domain.xmin_m < domain.xmax_m` and `domain.ymin_m < domain.ymax_m` are required for a box domain"
@@ -167,7 +123,7 @@ impl Config {
                     );
                 }
             }
-            opt("domain.min_coast_distance_m", d.min_coast_distance_m)?;
+            resolved("domain.min_coast_distance_m", d.min_coast_distance_m)?;
         }
         if !(-90.0..=90.0).contains(&self.geo.plane_lat_deg) {
             bail!(
@@ -209,7 +165,7 @@ impl Config {
                 }
             }
         }
-        positive("thermo.h_lead_m", self.thermo.h_lead_m)?;
+        self.thermo.check()?;
         nonneg("cells.remove_h_m", self.cells.remove_h_m)?;
         positive("cells.h_new_m", self.cells.h_new_m)?;
         if !(self.cells.create_max_density >= 0.0 && self.cells.create_max_density.is_finite()) {
@@ -278,93 +234,7 @@ impl Config {
             }
         }
         for (name, f) in [("wind", &self.wind), ("ocean", &self.ocean)] {
-            let needs_box = matches!(
-                f,
-                VectorFieldConfig::Box2001 { .. } | VectorFieldConfig::Mehlmann2021
-            );
-            if needs_box && d.kind != DomainKind::Box {
-                bail!(
-                    "config section `{name}`: this field is defined over the domain box, so `domain.kind` must be \"box\""
-                );
-            }
-            if let VectorFieldConfig::Box2001 { period_days } = f {
-                positive(&format!("{name}.period_days"), *period_days)?;
-            }
-            if let VectorFieldConfig::Netcdf {
-                file,
-                u_var,
-                v_var,
-                slp_var,
-                grid_spacing_m,
-                drag,
-                turning_deg,
-                ..
-            } = f
-            {
-                if file.is_empty() {
-                    bail!("config key `{name}.file` must name a NetCDF file");
-                }
-                if self.geo.projection != ProjectionKind::PolarStereographic {
-                    bail!(
-                        "config section `{name}`: kind \"netcdf\" needs `geo.projection = \"polar-stereographic\"`"
-                    );
-                }
-                positive(&format!("{name}.grid_spacing_m"), *grid_spacing_m)?;
-                if slp_var.is_some() {
-                    if name != "wind" {
-                        bail!("config key `{name}.slp_var`: sea-level pressure is a wind forcing");
-                    }
-                    if u_var.is_some() || v_var.is_some() {
-                        bail!(
-                            "config section `wind`: set either `slp_var` (geostrophic wind) or `u_var` and `v_var` (surface wind), not both"
-                        );
-                    }
-                    if drag.is_some() || turning_deg.is_some() {
-                        bail!(
-                            "config section `wind`: `drag` and `turning_deg` belong to a surface (u_var, v_var) wind; a geostrophic wind from `slp_var` uses `physics.cg` and `physics.wind_turning_deg`"
-                        );
-                    }
-                } else if u_var.is_none() || v_var.is_none() {
-                    bail!("config section `{name}`: set both `u_var` and `v_var`");
-                }
-                if name == "ocean" && (drag.is_some() || turning_deg.is_some()) {
-                    bail!(
-                        "config section `ocean`: `drag` and `turning_deg` are for the wind; the water drag is `physics.cw`, `physics.water_turning_deg`"
-                    );
-                }
-                if let Some(c) = drag {
-                    nonneg("wind.drag", *c)?;
-                }
-                if let Some(a) = turning_deg
-                    && !(a.is_finite() && a.abs() <= 90.0)
-                {
-                    bail!("config key `wind.turning_deg` must be within ±90°, got {a}");
-                }
-            }
-            if let VectorFieldConfig::IabpSlp {
-                source,
-                grid_spacing_m,
-                smoothing,
-                min_buoys,
-            } = f
-            {
-                if name != "wind" {
-                    bail!("config section `{name}`: kind \"iabp-slp\" is a wind forcing");
-                }
-                if self.geo.projection != ProjectionKind::PolarStereographic {
-                    bail!(
-                        "config section `wind`: kind \"iabp-slp\" needs `geo.projection = \"polar-stereographic\"`"
-                    );
-                }
-                if source != "ibp" && source != "bp" {
-                    bail!("config key `wind.source` must be \"ibp\" or \"bp\", got \"{source}\"");
-                }
-                positive("wind.grid_spacing_m", *grid_spacing_m)?;
-                nonneg("wind.smoothing", *smoothing)?;
-                if *min_buoys < 3 {
-                    bail!("config key `wind.min_buoys` must be at least 3, got {min_buoys}");
-                }
-            }
+            f.check(name, d.kind, self.geo.projection)?;
         }
         Ok(())
     }

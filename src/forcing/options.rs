@@ -1,7 +1,11 @@
 //! The `[wind]`, `[ocean]` and `[forcing]` sections: the kind of each prescribed vector field
 //! with its parameters and defaults, and the buoy records of the real forcing.
 
+use anyhow::{Result, bail};
 use serde::{Deserialize, Serialize};
+
+use crate::base::check::{nonneg, positive};
+use crate::geo::{DomainKind, ProjectionKind};
 
 /// A prescribed vector field (wind or current), m/s in plane axes.
 #[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
@@ -145,4 +149,99 @@ impl Default for ForcingConfig {
 
 fn box2001_period_days() -> f64 {
     4.0
+}
+
+impl VectorFieldConfig {
+    /// Check the field of section `name` (`wind` or `ocean`) against its own ranges and the
+    /// basin kind and projection it needs; errors name the key.
+    pub fn check(&self, name: &str, domain: DomainKind, projection: ProjectionKind) -> Result<()> {
+        let needs_box = matches!(
+            self,
+            VectorFieldConfig::Box2001 { .. } | VectorFieldConfig::Mehlmann2021
+        );
+        if needs_box && domain != DomainKind::Box {
+            bail!(
+                "config section `{name}`: this field is defined over the domain box, so `domain.kind` must be \"box\""
+            );
+        }
+        if let VectorFieldConfig::Box2001 { period_days } = self {
+            positive(&format!("{name}.period_days"), *period_days)?;
+        }
+        if let VectorFieldConfig::Netcdf {
+            file,
+            u_var,
+            v_var,
+            slp_var,
+            grid_spacing_m,
+            drag,
+            turning_deg,
+            ..
+        } = self
+        {
+            if file.is_empty() {
+                bail!("config key `{name}.file` must name a NetCDF file");
+            }
+            if projection != ProjectionKind::PolarStereographic {
+                bail!(
+                    "config section `{name}`: kind \"netcdf\" needs `geo.projection = \"polar-stereographic\"`"
+                );
+            }
+            positive(&format!("{name}.grid_spacing_m"), *grid_spacing_m)?;
+            if slp_var.is_some() {
+                if name != "wind" {
+                    bail!("config key `{name}.slp_var`: sea-level pressure is a wind forcing");
+                }
+                if u_var.is_some() || v_var.is_some() {
+                    bail!(
+                        "config section `wind`: set either `slp_var` (geostrophic wind) or `u_var` and `v_var` (surface wind), not both"
+                    );
+                }
+                if drag.is_some() || turning_deg.is_some() {
+                    bail!(
+                        "config section `wind`: `drag` and `turning_deg` belong to a surface (u_var, v_var) wind; a geostrophic wind from `slp_var` uses `physics.cg` and `physics.wind_turning_deg`"
+                    );
+                }
+            } else if u_var.is_none() || v_var.is_none() {
+                bail!("config section `{name}`: set both `u_var` and `v_var`");
+            }
+            if name == "ocean" && (drag.is_some() || turning_deg.is_some()) {
+                bail!(
+                    "config section `ocean`: `drag` and `turning_deg` are for the wind; the water drag is `physics.cw`, `physics.water_turning_deg`"
+                );
+            }
+            if let Some(c) = drag {
+                nonneg("wind.drag", *c)?;
+            }
+            if let Some(a) = turning_deg
+                && !(a.is_finite() && a.abs() <= 90.0)
+            {
+                bail!("config key `wind.turning_deg` must be within ±90°, got {a}");
+            }
+        }
+        if let VectorFieldConfig::IabpSlp {
+            source,
+            grid_spacing_m,
+            smoothing,
+            min_buoys,
+        } = self
+        {
+            if name != "wind" {
+                bail!("config section `{name}`: kind \"iabp-slp\" is a wind forcing");
+            }
+            if projection != ProjectionKind::PolarStereographic {
+                bail!(
+                    "config section `wind`: kind \"iabp-slp\" needs `geo.projection = \"polar-stereographic\"`"
+                );
+            }
+            if source != "ibp" && source != "bp" {
+                bail!("config key `wind.source` must be \"ibp\" or \"bp\", got \"{source}\"");
+            }
+            positive("wind.grid_spacing_m", *grid_spacing_m)?;
+            nonneg("wind.smoothing", *smoothing)?;
+            if *min_buoys < 3 {
+                bail!("config key `wind.min_buoys` must be at least 3, got {min_buoys}");
+            }
+        }
+        Ok(())
+    }
 }

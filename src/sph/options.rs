@@ -1,7 +1,10 @@
 //! The `[sph]` section: the kernel convention, length scales, smoothing and the choices of the
 //! stress-point sums (docs/model.md §2–§4).
 
+use anyhow::{Result, bail};
 use serde::{Deserialize, Serialize};
+
+use crate::base::check::resolved;
 
 /// Interpolation of h and A to the stress points (docs/model.md §4.1 step 1).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -127,5 +130,21 @@ impl Default for SphConfig {
             ice_smoothing: IceSmoothing::Shepard,
             smooth_ice_shepard: None,
         }
+    }
+}
+
+impl SphConfig {
+    /// Check the resolved lengths and the neighbour count; errors name the key.
+    pub fn check(&self) -> Result<()> {
+        resolved("sph.length_scale_m", self.length_scale_m)?;
+        resolved("sph.smoothing_length_m", self.smoothing_length_m)?;
+        resolved("sph.advect_length_m", self.advect_length_m)?;
+        if self.neighbours < 3 {
+            bail!(
+                "config key `sph.neighbours` must be at least 3, got {}",
+                self.neighbours
+            );
+        }
+        Ok(())
     }
 }

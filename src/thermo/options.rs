@@ -1,7 +1,10 @@
 //! The `[thermo]` section: the divergence update of h, A and area and the thermodynamic
 //! sources (docs/model.md §6).
 
+use anyhow::Result;
 use serde::{Deserialize, Serialize};
+
+use crate::base::check::positive;
 
 /// Time discretisation of the divergence terms of eqs (10)–(11) (docs/model.md §6 **[DEC]**).
 #[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default)]
@@ -71,4 +74,11 @@ pub enum MonthInterpolation {
     Step,
     /// Linear between mid-month values.
     Linear,
+}
+
+impl ThermoConfig {
+    /// Check the ranges; errors name the key.
+    pub fn check(&self) -> Result<()> {
+        positive("thermo.h_lead_m", self.h_lead_m)
+    }
 }
