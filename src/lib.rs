@@ -9,7 +9,7 @@
 //!
 //! [`base`] → [`geo`] → [`sph`] → [`rheology`] → [`cells`] → [`io`] → [`forcing`] → [`thermo`] →
 //! [`integrate`] → [`assimilate`] → [`config`] → [`dynamics`] → [`scenario`] → [`simulation`] →
-//! [`grid`] → [`validate`] → [`plot`] → [`sweep`] → [`bench`].
+//! [`grid`] → [`validate`] → [`plot`] → [`sweep`] → [`bench`](mod@bench).
 //!
 //! [`base`] imports nothing from the crate. Each module below [`config`] owns its options and,
 //! where one module reads a whole section, that section's schema (`[sph]` in [`sph`], `[cells]`

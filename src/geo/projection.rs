@@ -599,7 +599,7 @@ mod tests {
     }
 
     #[test]
-    fn from_config_and_plane() {
+    fn from_section_and_plane() {
         let mut cfg = crate::config::Config::default();
         let plane = Projection::from_section(&cfg.geo);
         assert_eq!(plane.ellipsoid(), None);
