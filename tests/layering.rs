@@ -11,8 +11,9 @@ use std::path::{Path, PathBuf};
 /// The marker line in `src/lib.rs` after which the layer list follows, up to a blank doc line.
 const MARKER: &str = "## Layers";
 
-/// The layers as `src/lib.rs` lists them: each doc line after [`MARKER`] is one layer, its
-/// modules in backticks (modules of one layer must not use each other).
+/// The layers as `src/lib.rs` lists them: each doc line after [`MARKER`] that names a module in
+/// backticks is one layer (its first backticked word); the list ends at the first paragraph
+/// after it.
 fn layers(lib: &str) -> Vec<Vec<String>> {
     let mut out = Vec::new();
     let mut lines = lib.lines().skip_while(|l| !l.contains(MARKER));
@@ -29,7 +30,8 @@ fn layers(lib: &str) -> Vec<Vec<String>> {
             .split('`')
             .skip(1)
             .step_by(2)
-            .map(|s| s.trim_start_matches('[').trim_end_matches(']').to_string())
+            .take(1)
+            .map(|s| s.to_string())
             .filter(|s| !s.is_empty() && s.chars().all(|c| c.is_ascii_lowercase() || c == '_'))
             .collect();
         if names.is_empty() {

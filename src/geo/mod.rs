@@ -2,11 +2,17 @@
 //! stereographic, SPEC §7.1), latitudes for the Coriolis parameter, and the basin (the domain
 //! polygon and its fixed coastal points, SPEC §1.2).
 
-use crate::config::{Config, DomainKind};
+use crate::base::ring::in_ring;
 
 pub mod coastline;
 pub mod domain;
+mod options;
 pub mod projection;
+
+pub use options::{
+    CoastDistanceKind, CoriolisKind, DomainConfig, DomainKind, EllipsoidKind, GeoConfig,
+    OpenBoundary, ProjectionKind,
+};
 pub use projection::{Ellipsoid, OMEGA, Projection};
 
 /// Coriolis parameter f = 2Ω sin φ, 1/s.
@@ -49,34 +55,13 @@ pub struct Basin {
     pub coastline: Vec<Vec<[f64; 2]>>,
 }
 
-/// Even–odd point-in-polygon test of (x, y) against a ring (first vertex not repeated, or
-/// repeated: both work).
-pub fn in_ring(ring: &[[f64; 2]], x: f64, y: f64) -> bool {
-    let n = ring.len();
-    if n < 3 {
-        return false;
-    }
-    let mut inside = false;
-    let mut j = n - 1;
-    for i in 0..n {
-        let (xi, yi) = (ring[i][0], ring[i][1]);
-        let (xj, yj) = (ring[j][0], ring[j][1]);
-        if (yi > y) != (yj > y) && x < (xj - xi) * (y - yi) / (yj - yi) + xi {
-            inside = !inside;
-        }
-        j = i;
-    }
-    inside
-}
-
 impl Basin {
-    /// Build the basin of a box configuration (region domains are built by
+    /// Build the basin of a box `[domain]` section (region domains are built by
     /// [`domain::build_region`]).
-    pub fn from_config(cfg: &Config) -> Basin {
-        match cfg.domain.kind {
+    pub fn from_section(d: &DomainConfig) -> Basin {
+        match d.kind {
             DomainKind::None | DomainKind::Region => Basin::default(),
             DomainKind::Box => {
-                let d = &cfg.domain;
                 let polygon = vec![
                     [d.xmin_m, d.ymin_m],
                     [d.xmax_m, d.ymin_m],

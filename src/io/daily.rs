@@ -7,7 +7,7 @@ use std::collections::{BTreeMap, HashMap};
 use chrono::{NaiveDateTime, Timelike};
 
 use super::trajectories::Trajectories;
-use crate::config::DAY_S;
+use crate::base::time::DAY_S;
 
 /// The model cells over one day: daily-mean velocity (displacement over the day / 86 400 s) at
 /// the mid-day position.

@@ -8,7 +8,6 @@
 pub mod daily;
 pub mod iabp;
 pub mod icesat;
-pub mod limits;
 pub mod netcdf;
 pub mod planegrid;
 pub mod trajectories;

@@ -5,9 +5,10 @@ use anyhow::Result;
 use chrono::TimeDelta;
 
 use super::raw::BuoyTrack;
+use crate::base::ring::in_ring;
 use crate::geo::coastline::Coastline;
 use crate::geo::domain::load_coastline;
-use crate::geo::{Ellipsoid, Projection, in_ring};
+use crate::geo::{Ellipsoid, Projection};
 
 /// A day is "still" when every fix stays within this distance of the day's first fix, km.
 pub const STILL_DAY_KM: f64 = 1.0;
@@ -121,7 +122,7 @@ pub fn median_position(track: &BuoyTrack) -> Option<(f64, f64)> {
     let proj = Projection::polar_stereographic(Ellipsoid::WGS84);
     let (mut xs, mut ys): (Vec<f64>, Vec<f64>) =
         track.fixes.iter().map(|f| proj.to_xy(f.lat, f.lon)).unzip();
-    let median = crate::numeric::median;
+    let median = crate::base::numeric::median;
     Some(proj.to_latlon(median(&mut xs)?, median(&mut ys)?))
 }
 

@@ -101,7 +101,7 @@ pub fn read_records(inputs: &[PathBuf]) -> Result<Vec<BuoyRecord>> {
             return parse_prepared(BUILTIN_IABP_2024H1, BUILTIN_IABP_2024H1_NAME);
         }
         if one.is_file() {
-            let text = crate::io::limits::read_text_input(one, "buoy file")?;
+            let text = crate::base::limits::read_text_input(one, "buoy file")?;
             if text.lines().next().map(str::trim_end) == Some(PREPARED_HEADER) {
                 return parse_prepared(&text, &one.display().to_string());
             }

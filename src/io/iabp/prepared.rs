@@ -52,7 +52,7 @@ pub fn write_prepared(records: &[BuoyRecord], path: &Path) -> Result<()> {
 /// Reads a prepared CSV written by [`write_prepared`]; errors name the file, the line and the
 /// column.
 pub fn read_prepared(path: &Path) -> Result<Vec<BuoyRecord>> {
-    let text = crate::io::limits::read_text_input(path, "prepared buoy file")?;
+    let text = crate::base::limits::read_text_input(path, "prepared buoy file")?;
     parse_prepared(&text, &path.display().to_string())
 }
 

@@ -250,7 +250,7 @@ fn number(tok: &str) -> std::result::Result<Option<f64>, ()> {
 /// Reads and validates one raw IABP buoy file (see the module docs). The flags are left
 /// `false`; see [`set_flags`].
 pub fn read_buoy_file(path: &Path) -> Result<BuoyTrack> {
-    let text = crate::io::limits::read_text_input(path, "IABP buoy file")?;
+    let text = crate::base::limits::read_text_input(path, "IABP buoy file")?;
     parse_buoy_text(&text, path)
 }
 
