@@ -30,13 +30,13 @@ pub struct AssimilateConfig {
     /// files/directories separated by `;` (`sphice run --assimilate PATH` sets it).
     pub buoys: String,
     /// Length scale of the SPH weights exp(−r²/L²) that spread an observation to cells, m
-    /// **[DEC]** 100 km.
+    /// **[choice]** 100 km.
     pub length_scale_m: f64,
-    /// Relaxation time of the velocity nudging, s **[DEC]** 1 h: the water drag relaxes a
+    /// Relaxation time of the velocity nudging, s **[choice]** 1 h: the water drag relaxes a
     /// cell's velocity in about 0.5–2 h, so a nudge much slower than that barely moves it
     /// (1 day changed the January RMSD at withheld buoys by < 1 %).
     pub timescale_s: f64,
-    /// Position mode: the track misfit is removed over this window, s **[DEC]** 12 h, one full
+    /// Position mode: the track misfit is removed over this window, s **[choice]** 12 h, one full
     /// step, so each step's misfit is removed in the next (at least `time.full_step_s`: the
     /// misfit is measured once per full step, and a shorter window over-corrects).
     pub window_s: f64,
@@ -47,7 +47,7 @@ pub struct AssimilateConfig {
     /// A buoy velocity above this is a bad fix and not used, m/s.
     pub max_speed_ms: f64,
     /// Position mode: the drift correction fades linearly to zero toward the coast over this
-    /// distance from the nearest coastal point, m **[DEC]** 50 km (2 L_coast). The coast
+    /// distance from the nearest coastal point, m **[choice]** 50 km (2 L_coast). The coast
     /// holds cells off by a force on their momentum, which a kinematic drift into it would
     /// overpower (the first Jan–Jun run at L = 300 km pinned a cell 1 km off the coast).
     pub coast_taper_m: f64,

@@ -46,7 +46,7 @@ pub struct Origin {
 }
 
 /// Merge every pair of cells closer than `dist`, closest pairs first, each cell at most once
-/// (SPEC §9). The merged cell keeps the id and origin time/position of the partner with more
+/// (docs/model.md §9). The merged cell keeps the id and origin time/position of the partner with more
 /// ice volume, and takes the ice-area-weighted origin mix. Returns the (kept, gone) id pairs
 /// and the keep flags; the caller drops the gone cells ([`Cells::retain`]).
 pub fn merge_close(cells: &mut Cells, dist: f64, rule: MergeRule) -> (Vec<(u64, u64)>, Vec<bool>) {

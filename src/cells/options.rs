@@ -7,9 +7,9 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct CellsConfig {
-    /// A cell with h at or below this has lost its ice and is removed, m **[DEC]** 1e-3.
+    /// A cell with h at or below this has lost its ice and is removed, m **[choice]** 1e-3.
     pub remove_h_m: f64,
-    /// A cell with A at or below this has lost its ice and is removed **[DEC]** 1e-3.
+    /// A cell with A at or below this has lost its ice and is removed **[choice]** 1e-3.
     pub remove_a: f64,
     /// Merge pairs of cells closer than `domain.merge_distance_m` (0.4Δx) once per full step.
     pub merge: bool,
@@ -20,10 +20,10 @@ pub struct CellsConfig {
     /// law with a growth rate).
     pub create: bool,
     /// Distance to the nearest cell or coastal point beyond which a site gets a new cell, m
-    /// **[DEC]** (default 0.75Δx).
+    /// **[choice]** (default 0.75Δx).
     pub create_distance_m: Option<f64>,
     /// A site gets a new cell only where the SPH number density Σ Δx² W(r_k) of the cells (and
-    /// Σ a_c W of the coastal points) is at most this **[DEC]** (default 0.9; the initial
+    /// Σ a_c W of the coastal points) is at most this **[choice]** (default 0.9; the initial
     /// lattice sums to about 1, and 1.1 or more is docs/model.md §9's distance rule alone). A sheared,
     /// disordered pack at the initial density has gaps wider than 0.75Δx; filling them drives
     /// the cell count up without bound. At L = 1.5Δx a cleared 3 × 3 block scores about 0.26 at
@@ -32,7 +32,7 @@ pub struct CellsConfig {
     pub create_max_density: f64,
     /// Mean thickness of a new cell, m (Table 1 h_0: 0.1).
     pub h_new_m: f64,
-    /// Compactness of a new cell **[DEC]** 1 (option h_new/h_lead = 0.2).
+    /// Compactness of a new cell **[choice]** 1 (option h_new/h_lead = 0.2).
     pub a_new: f64,
     /// How cell areas are kept (docs/model.md §8.5).
     pub areas: AreaUpdate,

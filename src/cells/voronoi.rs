@@ -1,5 +1,5 @@
 //! Cell areas from a Voronoi tessellation of all generators, ice cells and coastal points
-//! (SPEC §8.5), with the `spade` Delaunay triangulation. Each polygon is clipped to the domain
+//! (docs/model.md §8.5), with the `spade` Delaunay triangulation. Each polygon is clipped to the domain
 //! polygon; areas are capped at 2Δx² where no domain bounds them.
 
 use spade::{DelaunayTriangulation, Point2, Triangulation};

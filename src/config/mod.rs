@@ -1,6 +1,6 @@
 //! Run configuration: the [`Config`] of a run, read from a TOML file ([`Config::read`]), text
 //! ([`Config::from_toml_str`]) or table ([`Config::from_table`]). Each section's schema and
-//! defaults (Table 1 of Lindsay & Stern 2004 and the **[DEC]** choices of docs/model.md) live with
+//! defaults (Table 1 of Lindsay & Stern 2004 and the **[choice]** choices of docs/model.md) live with
 //! the module that owns it (`[sph]` in [`crate::sph`], `[cells]` in [`crate::cells`], …) and are
 //! re-exported here; the sections read by several modules are files of this module. `--set`
 //! overrides and base scenarios are in [`overrides`], the Δx-scaled defaults in `resolve.rs`, the
@@ -237,7 +237,11 @@ mod tests {
         assert_eq!(c.smoothing_length(), 100e3);
         assert_eq!(c.domain.coast_spacing_m, Some(25e3));
         assert_eq!(c.domain.merge_distance_m, Some(40e3));
-        assert_eq!(c.domain.coast_area_m2, Some(2.5e9), "2500 km² (SPEC §1.2)");
+        assert_eq!(
+            c.domain.coast_area_m2,
+            Some(2.5e9),
+            "2500 km² (docs/model.md §1.2)"
+        );
         assert_eq!(c.time.full_step_s, 43_200.0);
         assert_eq!(c.time.tol_position_m, 25.0);
         assert_eq!(c.time.tol_velocity_ms, 1e-4);

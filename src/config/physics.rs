@@ -24,23 +24,23 @@ pub struct PhysicsConfig {
     pub ellipse_e: f64,
     /// Strength concentration parameter C (Hibler 1979: 20).
     pub strength_c: f64,
-    /// Ice density, kg/m³ **[FLAG]** 910.
+    /// Ice density, kg/m³ **[choice]** 910.
     pub rho_ice: f64,
-    /// Air density, kg/m³ **[FLAG]** 1.3.
+    /// Air density, kg/m³ **[choice]** 1.3.
     pub rho_air: f64,
-    /// Water density, kg/m³ **[FLAG]** 1026.
+    /// Water density, kg/m³ **[choice]** 1026.
     pub rho_water: f64,
     /// ζ_max = zeta_max_factor_s · P, s (Hibler 1979: 2.5e8 s).
     pub zeta_max_factor_s: f64,
-    /// Δ_min, 1/s **[DEC]** 2e-9.
+    /// Δ_min, 1/s **[choice]** 2e-9.
     pub delta_min: f64,
-    /// Lower bound on ζ, kg/s (0 = off, the default **[FLAG]**).
+    /// Lower bound on ζ, kg/s (0 = off, the default **[choice]**).
     pub zeta_min: f64,
     /// Pressure term of the VP stress.
     pub pressure: PressureKind,
     /// Rheology law.
     pub rheology: RheologyKind,
-    /// Thin-ice regularisation: h in 1/(ρ_i h) is at least this, m **[DEC]** 0.05.
+    /// Thin-ice regularisation: h in 1/(ρ_i h) is at least this, m **[choice]** 0.05.
     pub h_min_m: f64,
     /// How f is found.
     pub coriolis: CoriolisKind,
@@ -50,15 +50,15 @@ pub struct PhysicsConfig {
     pub coast_force_n_m2: f64,
     /// Coastal-force length L_coast, m (Table 1: 25 km; default Δx/4).
     pub coast_force_length_m: Option<f64>,
-    /// Smallest distance used in the coastal force, m **[DEC]** (default Δx/40 = 2.5 km).
+    /// Smallest distance used in the coastal force, m **[choice]** (default Δx/40 = 2.5 km).
     pub coast_force_rmin_m: Option<f64>,
-    /// No coastal force beyond this distance, m **[DEC]** (default 2Δx = 200 km).
+    /// No coastal force beyond this distance, m **[choice]** (default 2Δx = 200 km).
     pub coast_force_rcut_m: Option<f64>,
     /// Distance to the coast for the coastal force.
     pub coast_distance: CoastDistanceKind,
     /// Thickness of coastal points, m (paper: 10 m).
     pub coast_h_m: f64,
-    /// Compactness of coastal points **[DEC]** 1.
+    /// Compactness of coastal points **[choice]** 1.
     pub coast_a: f64,
 }
 

@@ -20,11 +20,11 @@ pub struct TimeConfig {
     pub tol_position_m: f64,
     /// RKF45 absolute tolerance on velocities, m/s (Table 1: 1e-4).
     pub tol_velocity_ms: f64,
-    /// First RKF45 sub-step, s **[DEC]** 600 s.
+    /// First RKF45 sub-step, s **[choice]** 600 s.
     pub initial_substep_s: f64,
-    /// Smallest allowed sub-step, s **[DEC]** 1 s.
+    /// Smallest allowed sub-step, s **[choice]** 1 s.
     pub min_substep_s: f64,
-    /// Largest number of sub-steps in one full step **[DEC]** 20 000.
+    /// Largest number of sub-steps in one full step **[choice]** 20 000.
     pub max_substeps: usize,
     /// Neighbour lists are rebuilt at this interval, s (paper: once per day).
     pub neighbour_refresh_s: f64,

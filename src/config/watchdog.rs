@@ -8,7 +8,7 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct WatchdogConfig {
-    /// Largest believable ice speed, m/s **[DEC]** 2.
+    /// Largest believable ice speed, m/s **[choice]** 2.
     pub max_speed_ms: f64,
     /// Shortest believable accepted sub-step, s (default `time.min_substep_s`).
     pub min_substep_s: Option<f64>,

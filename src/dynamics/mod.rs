@@ -1,4 +1,4 @@
-//! The momentum balance of every cell (SPEC §4–§5, eqs 6–9): advecting velocity, the four-point
+//! The momentum balance of every cell (docs/model.md §4–§5, eqs 6–9): advecting velocity, the four-point
 //! stress-gradient scheme, air and water stress with turning angles, Coriolis and the coastal
 //! force; and the [`CellSystem`] that hands the cell ODEs to the RKF45 integrator, updating
 //! h, A and area after each accepted sub-step (eqs 10–11).
@@ -444,7 +444,7 @@ impl Dynamics {
         }
     }
 
-    /// Coastal repulsive force F (L_coast/R)² n̂ at (x, y), N/m² (SPEC §5).
+    /// Coastal repulsive force F (L_coast/R)² n̂ at (x, y), N/m² (docs/model.md §5).
     ///
     /// With `coast_distance = "polyline"` the force is continuous across the coast: R and n̂
     /// come from the nearest point q of the two segments at the nearest coastal point, and on
@@ -601,7 +601,7 @@ impl Dynamics {
     }
 
     /// The sums behind the stresses at the four stress points E, W, N, S of a cell at (xi, yi)
-    /// with neighbour list `nb` (SPEC §4.1): h, A interpolated with coastal points included,
+    /// with neighbour list `nb` (docs/model.md §4.1): h, A interpolated with coastal points included,
     /// strain rates by §2.3 once [`StressPointSums::stress`] is given the cell's velocity. One
     /// pass over the neighbours serves all four points ([`Kernel::w_grad_cross`]). With
     /// factored stencils and a fused advecting kernel, the same pass also returns the sums
@@ -1150,7 +1150,7 @@ mod tests {
         (y, pts)
     }
 
-    /// Spec §4.3 magnitudes: |U_g| = 10 m/s → 0.156 N/m²; |ΔU| = 0.1 m/s → 0.056 N/m².
+    /// docs/model.md §4.3 magnitudes: |U_g| = 10 m/s → 0.156 N/m²; |ΔU| = 0.1 m/s → 0.056 N/m².
     #[test]
     fn drag_magnitudes_and_turning_direction() {
         let cfg = Config::from_toml_str("", &[]).unwrap();
@@ -1196,7 +1196,7 @@ mod tests {
         }
     }
 
-    /// Spec §5: 0.1 N/m² at 25 km, 0.025 at 50 km, pointing away from the coast; none beyond
+    /// docs/model.md §5: 0.1 N/m² at 25 km, 0.025 at 50 km, pointing away from the coast; none beyond
     /// R_cut; the R_min clamp.
     #[test]
     fn coastal_force_values() {

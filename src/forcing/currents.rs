@@ -1,4 +1,4 @@
-//! The embedded default ocean current (SPEC §7.3): annual-mean geostrophic surface currents
+//! The embedded default ocean current (docs/model.md §7.3): annual-mean geostrophic surface currents
 //! relative to 500 dbar, derived from the Levitus (1982) temperature and salinity climatology,
 //! and the [`VectorField`] that serves such a field from a plane-grid asset.
 //!

@@ -4,7 +4,7 @@
 //!
 //! Vectors are rotated to plane axes at every source node *before* interpolation, so the field
 //! stays smooth across the pole, where east and north turn with longitude. Sea-level pressure is
-//! interpolated as a scalar and turned into geostrophic wind on the plane grid (SPEC §7.2). Nodes
+//! interpolated as a scalar and turned into geostrophic wind on the plane grid (docs/model.md §7.2). Nodes
 //! the file does not cover are missing; a missing value at a node the cells can reach is an
 //! error naming the file, variable, record and position.
 

@@ -1,4 +1,4 @@
-//! Geostrophic wind from buoy pressures (SPEC §7.2; Lindsay & Stern 2004 §2h): every 12 h the
+//! Geostrophic wind from buoy pressures (docs/model.md §7.2; Lindsay & Stern 2004 §2h): every 12 h the
 //! sea-level pressure at the buoys is analysed onto a polar-stereographic grid by a thin-plate
 //! spline, as the IABP SLP product is made, and the geostrophic wind follows from its gradient
 //! with f and the map factor at each node. The result is a [`GriddedField`], interpolated
@@ -400,7 +400,7 @@ fn analysed_from_buoys(
 }
 
 /// Complex vector correlation |R| of two sets of vectors (means removed):
-/// |Σ (z − z̄)* (w − w̄)| / √(Σ|z − z̄|² Σ|w − w̄|²) (SPEC §10).
+/// |Σ (z − z̄)* (w − w̄)| / √(Σ|z − z̄|² Σ|w − w̄|²) (docs/model.md §10).
 pub fn vector_correlation(z: &[[f64; 2]], w: &[[f64; 2]]) -> f64 {
     let n = z.len() as f64;
     let mean = |v: &[[f64; 2]]| {

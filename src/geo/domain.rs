@@ -1,5 +1,5 @@
 //! Region domains on the polar-stereographic plane: a region drawn in lon/lat, bounded by a real
-//! coastline, with open boundaries (SPEC §1.2, §7.1; Lindsay & Stern 2004 §2a). This module
+//! coastline, with open boundaries (docs/model.md §1.2, §7.1; Lindsay & Stern 2004 §2a). This module
 //! builds the [`Basin`]: the region polygon, the land mask, the coastal points (every
 //! `coast_spacing` along the coastline inside the region and along the closed region edges that
 //! cross water, never along open edges) and the outputs that describe it (`coast.csv`,

@@ -1,6 +1,6 @@
 //! Geography of the model plane: the map projection (idealised plane or NSIDC north polar
-//! stereographic, SPEC §7.1), latitudes for the Coriolis parameter, and the basin (the domain
-//! polygon and its fixed coastal points, SPEC §1.2).
+//! stereographic, docs/model.md §7.1), latitudes for the Coriolis parameter, and the basin (the domain
+//! polygon and its fixed coastal points, docs/model.md §1.2).
 
 use crate::base::ring::in_ring;
 

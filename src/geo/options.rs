@@ -14,7 +14,7 @@ pub enum CoriolisKind {
     Constant,
 }
 
-/// Which point of the coastline the coastal force is measured from (docs/model.md §5 **[DEC]**).
+/// Which point of the coastline the coastal force is measured from (docs/model.md §5 **[choice]**).
 #[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default)]
 #[serde(rename_all = "kebab-case")]
 pub enum CoastDistanceKind {
@@ -46,7 +46,7 @@ pub struct GeoConfig {
     pub plane_lat_deg: f64,
     /// Nominal longitude of an idealised plane, degrees east.
     pub plane_lon_deg: f64,
-    /// Ellipsoid of the polar-stereographic projection **[FLAG]** (the paper's is unknown).
+    /// Ellipsoid of the polar-stereographic projection **[choice]** (the paper's is unknown).
     pub ellipsoid: EllipsoidKind,
 }
 

@@ -1,5 +1,5 @@
 //! Map projections of the model plane: an idealised plane with a nominal latitude and longitude,
-//! and the NSIDC north polar stereographic projection (EPSG:3413, SPEC §7.1).
+//! and the NSIDC north polar stereographic projection (EPSG:3413, docs/model.md §7.1).
 //!
 //! The polar-stereographic projection follows Snyder (1987, eqs 15-9, 21-34): true scale at
 //! φ_c = 70° N, the −45° meridian down the y axis. It works on any [`Ellipsoid`]: WGS84 (the
@@ -23,7 +23,7 @@ pub struct Ellipsoid {
 
 impl Ellipsoid {
     /// WGS84, as EPSG:3413: a = 6378137 m, e = √(2f − f²) with f = 1/298.257223563
-    /// (SPEC §7.1 quotes e = 0.0818191908).
+    /// (docs/model.md §7.1 quotes e = 0.0818191908).
     pub const WGS84: Ellipsoid = Ellipsoid {
         a: 6_378_137.0,
         e: 0.081_819_190_842_621_49,
@@ -298,7 +298,7 @@ impl Projection {
     }
 
     /// Rotate a vector from (east, north) components at longitude `lon_deg` to map-axis
-    /// components (u, v), SPEC §7.1: with θ = λ + 45°, u = u_e cos θ − v_n sin θ,
+    /// components (u, v), docs/model.md §7.1: with θ = λ + 45°, u = u_e cos θ − v_n sin θ,
     /// v = u_e sin θ + v_n cos θ. Lengths are unchanged (no map factor). The idealised plane's
     /// axes are east and north: identity.
     pub fn en_to_xy(&self, lon_deg: f64, u_east: f64, v_north: f64) -> (f64, f64) {
@@ -546,7 +546,7 @@ mod tests {
             let k = (1.0 + sc) / (1.0 + phi.sin());
             assert!((p.scale_factor_at_lat(lat) - k).abs() < 1e-14, "{lat}");
         }
-        // SPEC §7.1: k = 0.970 at the pole, 1.0 at 70°, 1.039 at 60°
+        // docs/model.md §7.1: k = 0.970 at the pole, 1.0 at 70°, 1.039 at 60°
         assert!((p.scale_factor_at_lat(90.0) - 0.9698).abs() < 1e-4);
         assert!((p.scale_factor_at_lat(70.0) - 1.0).abs() < 1e-15);
         assert!((p.scale_factor_at_lat(60.0) - 1.0395).abs() < 1e-4);

@@ -1,5 +1,5 @@
 //! Internal ice stress: the [`Rheology`] trait and its laws. The default is the Hibler (1979)
-//! viscous-plastic law with an elliptical yield curve (SPEC §3); [`FreeDrift`] has no stress.
+//! viscous-plastic law with an elliptical yield curve (docs/model.md §3); [`FreeDrift`] has no stress.
 //! Other laws (Mohr–Coulomb, elastic-plastic) plug in behind the same trait.
 
 mod options;
@@ -56,7 +56,7 @@ impl Rheology for FreeDrift {
     }
 }
 
-/// Hibler (1979) viscous-plastic law (SPEC §3).
+/// Hibler (1979) viscous-plastic law (docs/model.md §3).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ViscousPlastic {
     /// P*, N/m².

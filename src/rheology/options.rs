@@ -14,7 +14,7 @@ pub enum RheologyKind {
     FreeDrift,
 }
 
-/// Pressure term of the VP stress (docs/model.md §3, **[FLAG]**).
+/// Pressure term of the VP stress (docs/model.md §3, **[choice]**).
 #[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default)]
 #[serde(rename_all = "kebab-case")]
 pub enum PressureKind {

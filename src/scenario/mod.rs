@@ -217,7 +217,7 @@ fn is_site(
 }
 
 /// The nodes of the initial lattice that can hold a cell, as (flat index j·nx + i, position):
-/// the initial cells' sites, and the candidate sites of new cells (SPEC §9).
+/// the initial cells' sites, and the candidate sites of new cells (docs/model.md §9).
 pub fn lattice_sites(cfg: &Config, basin: &Basin) -> Vec<(usize, [f64; 2])> {
     let coast = NearestPoint::new(&basin.coast_x, &basin.coast_y);
     let region = cfg.domain.kind == DomainKind::Region;

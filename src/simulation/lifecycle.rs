@@ -7,7 +7,7 @@ use crate::sph::Gaussian;
 
 impl Simulation {
     /// Remove the cells that have left the domain polygon, booking their ice as export through
-    /// the nearest open boundary (SPEC §9). Neighbour lists are rebuilt when any cell goes.
+    /// the nearest open boundary (docs/model.md §9). Neighbour lists are rebuilt when any cell goes.
     pub fn remove_exported(&mut self) {
         let basin = &self.dynamics.basin;
         if basin.polygon.is_empty() {
@@ -53,7 +53,7 @@ impl Simulation {
     }
 
     /// Remove the cells that have lost their ice: h ≤ `cells.remove_h_m` or A ≤
-    /// `cells.remove_a` (SPEC §9). What ice they still held is booked in `melted`.
+    /// `cells.remove_a` (docs/model.md §9). What ice they still held is booked in `melted`.
     pub fn remove_ice_free(&mut self) {
         let (hm, am) = (self.cfg.cells.remove_h_m, self.cfg.cells.remove_a);
         let c = &self.cells;
@@ -71,7 +71,7 @@ impl Simulation {
         self.drop_cells(&keep);
     }
 
-    /// Merge the pairs of cells closer than `domain.merge_distance_m` (SPEC §9,
+    /// Merge the pairs of cells closer than `domain.merge_distance_m` (docs/model.md §9,
     /// [`crate::cells::merge_close`]), when `cells.merge` is on.
     pub fn merge_close(&mut self) {
         if !self.cfg.cells.merge {
@@ -86,7 +86,7 @@ impl Simulation {
         }
     }
 
-    /// Make new cells (SPEC §9) where open water freezes: at the initial lattice sites farther
+    /// Make new cells (docs/model.md §9) where open water freezes: at the initial lattice sites farther
     /// than `cells.create_distance_m` from every cell and coastal point, when the
     /// thermodynamics' open-water growth f(0) is positive. A new cell has h = `cells.h_new_m`,
     /// A = `cells.a_new`, area Δx², and the Shepard SPH velocity of the cells around it.
@@ -185,7 +185,7 @@ impl Simulation {
         }
     }
 
-    /// Voronoi areas of all generators, the cells then the coastal points (SPEC §8.5): each
+    /// Voronoi areas of all generators, the cells then the coastal points (docs/model.md §8.5): each
     /// polygon clipped to the domain polygon and capped at 2Δx².
     pub fn voronoi_areas(&self) -> Vec<f64> {
         let b = &self.dynamics.basin;

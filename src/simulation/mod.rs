@@ -245,7 +245,7 @@ impl Simulation {
         &self.neighbours
     }
 
-    /// One full step (SPEC §8.4): rebuild neighbours at the start of a day, integrate over
+    /// One full step (docs/model.md §8.4): rebuild neighbours at the start of a day, integrate over
     /// Δt (shorter at the end of the run), smooth.
     pub fn full_step(&mut self) -> Result<()> {
         let refresh = self.cfg.time.neighbour_refresh_s;

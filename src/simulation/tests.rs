@@ -50,7 +50,7 @@ fn regression_a_failed_full_step_left_its_cells_half_advanced() {
     assert_eq!(sim.t, 0.0);
 }
 
-/// Removal at the thresholds of SPEC §9: h ≤ 1e-3 m or A ≤ 1e-3 goes, its remaining ice is
+/// Removal at the thresholds of docs/model.md §9: h ≤ 1e-3 m or A ≤ 1e-3 goes, its remaining ice is
 /// booked as melted, and the rest of the pack (ids, state, origins) is untouched.
 #[test]
 fn ice_free_cells_are_removed_and_booked() {
@@ -77,7 +77,7 @@ fn ice_free_cells_are_removed_and_booked() {
     assert_eq!(sim.melted.cells, 2);
 }
 
-/// SPEC §8.5 on the Hunke box: interior cells of the regular lattice have Δx², and the
+/// docs/model.md §8.5 on the Hunke box: interior cells of the regular lattice have Δx², and the
 /// polygons of cells and coastal points tile the closed box exactly.
 #[test]
 fn voronoi_areas_are_the_lattice_spacing_and_tile_the_box() {
@@ -168,7 +168,7 @@ fn cleared_free_drift(month: &str) -> (Simulation, Vec<[f64; 2]>) {
     (sim, cleared)
 }
 
-/// SPEC §9: new cells appear at the lattice sites of a cleared region when open water
+/// docs/model.md §9: new cells appear at the lattice sites of a cleared region when open water
 /// freezes (January), with h = 0.1 m, A = 1 and the velocity of the ice around them; none
 /// appear in July, when open water melts.
 #[test]
@@ -199,7 +199,7 @@ fn new_cells_form_in_a_cleared_region_when_open_water_freezes() {
 
 /// A gap in a pack of the initial density: one cell of the lattice pushed 0.8Δx aside
 /// leaves its site more than 0.75Δx from every cell, but the cells are as dense as ever
-/// (SPH number density ≈ 0.97), so no cell forms; SPEC §9's distance rule alone
+/// (SPH number density ≈ 0.97), so no cell forms; docs/model.md §9's distance rule alone
 /// (`create_max_density` ≥ 1.1) makes one. Such gaps drove the creation run-away of the
 /// two-year FNOC run (697 → 1039 cells).
 #[test]

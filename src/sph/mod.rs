@@ -1,4 +1,4 @@
-//! Smoothed Particle Hydrodynamics operators (SPEC §2): kernels behind the [`Kernel`] trait,
+//! Smoothed Particle Hydrodynamics operators (docs/model.md §2): kernels behind the [`Kernel`] trait,
 //! k-nearest-neighbour lists over ice cells and coastal points, and the interpolation (eq 2) and
 //! difference-form gradient (eqs 4–5) sums.
 //!
@@ -320,7 +320,7 @@ pub fn gradient<K: Kernel>(
 }
 
 /// The gradient-correction matrix M_ij = Σ_k a_k ∇_i W (r_k − p)_j, whose inverse maps the
-/// difference-form sum of a linear field onto its exact gradient (SPEC §2.3 option).
+/// difference-form sum of a linear field onto its exact gradient (docs/model.md §2.3 option).
 pub fn correction_matrix<K: Kernel>(kern: &K, p: [f64; 2], nbrs: &[u32], pts: &Points) -> [f64; 4] {
     let mut m = [0.0; 4];
     for &k in nbrs {
@@ -430,7 +430,7 @@ mod tests {
     /// On a dense lattice (L = 4Δx, 800 neighbours, out to 4L), the difference-form gradient of
     /// a linear field recovers the true gradient to 1e-4 (the Gaussian tail beyond 4L is
     /// 17e⁻¹⁶ ≈ 2e-6); with 20 neighbours at L = 1.5Δx it has the
-    /// truncation gain 0.81 the spec computes, and gradient correction restores it exactly.
+    /// truncation gain 0.81 of docs/model.md §2.5, and gradient correction restores it exactly.
     #[test]
     fn gradient_of_linear_field() {
         let dx = 10e3;

@@ -22,7 +22,7 @@ pub enum StressInterpolation {
     Linear,
 }
 
-/// Kernel convention (docs/model.md §2.1 **[FLAG]**).
+/// Kernel convention (docs/model.md §2.1 **[choice]**).
 #[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default)]
 #[serde(rename_all = "kebab-case")]
 pub enum KernelKind {
@@ -33,7 +33,7 @@ pub enum KernelKind {
     GaussianStd,
 }
 
-/// Reference velocity in the strain-rate sums at stress points (docs/model.md §2.3 **[DEC]**).
+/// Reference velocity in the strain-rate sums at stress points (docs/model.md §2.3 **[choice]**).
 #[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default)]
 #[serde(rename_all = "kebab-case")]
 pub enum StressRefKind {
@@ -44,7 +44,7 @@ pub enum StressRefKind {
     Interpolated,
 }
 
-/// The advecting velocity û of eqs (6)–(7) (docs/model.md §4.2 **[FLAG]**).
+/// The advecting velocity û of eqs (6)–(7) (docs/model.md §4.2 **[choice]**).
 #[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default)]
 #[serde(rename_all = "kebab-case")]
 pub enum AdvectKind {
@@ -71,21 +71,21 @@ pub struct SphConfig {
     pub smooth_ice: bool,
     /// Number of neighbours (Table 1: 20).
     pub neighbours: usize,
-    /// Shepard-normalise the velocity smoothing sums **[DEC]** false.
+    /// Shepard-normalise the velocity smoothing sums **[choice]** false.
     pub shepard: bool,
-    /// How h and A are interpolated to the stress points **[DEC]**.
+    /// How h and A are interpolated to the stress points **[choice]**.
     pub stress_interpolation: StressInterpolation,
-    /// Replace ∇W by M⁻¹∇W in gradient sums **[DEC]** false.
+    /// Replace ∇W by M⁻¹∇W in gradient sums **[choice]** false.
     pub gradient_correction: bool,
     /// Reference velocity at stress points.
     pub stress_ref: StressRefKind,
     /// Advecting velocity.
     pub advect: AdvectKind,
-    /// Length scale of the SPH advecting velocity û, m **[FLAG]** (default L).
+    /// Length scale of the SPH advecting velocity û, m **[choice]** (default L).
     pub advect_length_m: Option<f64>,
-    /// Include coastal points (u = 0) in û **[DEC]** true.
+    /// Include coastal points (u = 0) in û **[choice]** true.
     pub advect_coast: bool,
-    /// How h and A are smoothed **[DEC]** Shepard.
+    /// How h and A are smoothed **[choice]** Shepard.
     pub ice_smoothing: IceSmoothing,
     /// The key `ice_smoothing` replaced (true: `shepard`, false: `literal`); read from older
     /// `config.toml` files and checkpoints, never written.
@@ -97,7 +97,7 @@ pub struct SphConfig {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum IceSmoothing {
-    /// Shepard-normalised Σ a W f / Σ a W over the cells **[DEC]**. It does not conserve
+    /// Shepard-normalised Σ a W f / Σ a W over the cells **[choice]**. It does not conserve
     /// volume: where cell area and thickness are correlated its weighted mean leans toward the
     /// large cells' values, and the ten-year FNOC run gained 2 400–6 700 km³ a year this way.
     #[default]

@@ -1,4 +1,4 @@
-//! Parameter sweeps (issue 8; the paper's Tables 2 and 3, SPEC §11): a sweep file names a base
+//! Parameter sweeps (issue 8; the paper's Tables 2 and 3, docs/model.md §11): a sweep file names a base
 //! scenario, the parameters to vary and the buoys to score against; every variant runs (in
 //! parallel across the cores), is validated, and lands as a row of `sweep.csv` and a line of
 //! the `sweep.md` tables, beside the paper's published values when the file gives them.
@@ -502,7 +502,7 @@ pub fn markdown(
     let mut s = format!(
         "# Sweep `{name}`\n\n{} variants, {:.0} s of wall time in this invocation. Speed bias is a fraction of the buoys' mean speed; \
          angle bias in degrees (positive: model to the left of the buoys); RMSD of the daily velocity in m/s; median R² over the spatial bins. \
-         Paper values (Lindsay & Stern 2004, Tables 2-3, SPEC §11) in brackets.\n",
+         Paper values (Lindsay & Stern 2004, Tables 2-3, docs/model.md §11) in brackets.\n",
         variants.len(),
         wall_s
     );

@@ -1,6 +1,6 @@
 //! Ice thickness, compactness and area between RKF45 sub-steps (eqs 10–11) and the thermodynamic
 //! sources behind the [`Thermodynamics`] trait (eqs 12–13): [`NoSources`], and [`Hibler`] with a
-//! [`GrowthTable`] f(h, month) (the paper's choice; the committed table is SPEC §6.2's
+//! [`GrowthTable`] f(h, month) (the paper's choice; the committed table is docs/model.md §6.2's
 //! placeholder, replaceable by the Thorndike et al. 1975 values).
 
 use anyhow::{Context, Result, bail, ensure};
@@ -10,7 +10,7 @@ mod options;
 
 pub use options::{DivergenceUpdate, MonthInterpolation, ThermoConfig, ThermoSources};
 
-/// The committed placeholder growth table (SPEC §6.2), cm/day.
+/// The committed placeholder growth table (docs/model.md §6.2), cm/day.
 pub const BUILTIN_GROWTH_TABLE: &str = include_str!("../../assets/growth_table_placeholder.csv");
 
 /// A thermodynamic growth-rate table f(h, month): thickness nodes × 12 months, m/s.
@@ -195,7 +195,7 @@ impl Thermodynamics for Hibler {
 
 /// The zero-layer (Semtner 1976 type) growth law driven by the air temperature, the paper's
 /// stated next step: f(h) = [k (T_f − T_a)⁺/(h + k/C_a) − F_w]/(ρ_i L_f) − M(month), with the
-/// constants and the monthly melt M of SPEC §6.2 (so a uniform T_a equal to SPEC's monthly
+/// constants and the monthly melt M of docs/model.md §6.2 (so a uniform T_a equal to the monthly
 /// surface temperature reproduces the placeholder table). T_a comes from a field, e.g. the
 /// buoys' `iTa_2m` analysed every 12 h. Sources then follow Hibler's eqs 12–13.
 pub struct AirTemperature {
@@ -207,7 +207,7 @@ pub struct AirTemperature {
     pub start: NaiveDateTime,
 }
 
-/// Constants of the zero-layer law (SPEC §6.2).
+/// Constants of the zero-layer law (docs/model.md §6.2).
 pub mod zero_layer {
     /// ρ_i L_f, J/m³.
     pub const RHO_LF: f64 = 910.0 * 3.34e5;
@@ -319,7 +319,7 @@ impl Thermodynamics for NoSources {
 /// With [`DivergenceUpdate::Exponential`] (the default) the divergence terms are integrated
 /// exactly over the step with D frozen
 /// (h ← h e^{−Dδt}, A ← A e^{−Dδt}, a ← a e^{Dδt}), so that the volume a·h and ice area a·A
-/// are conserved to rounding while cells only move (SPEC §6 **[DEC]**: the spec's forward Euler
+/// are conserved to rounding while cells only move (docs/model.md §6 **[choice]**: plain forward Euler
 /// would lose O((Dδt)²) of volume each step). Sources are added by forward Euler. Then
 /// A is clipped to [0, 1] (convergence beyond A = 1 is ridging: h keeps the volume), h ≥ 0, and
 /// A = 0 where h = 0.
@@ -364,7 +364,7 @@ mod tests {
         assert!((h - 2.0 * (0.6f64).exp()).abs() < 1e-12);
     }
 
-    /// The spec's forward Euler loses (Dδt)²-order volume per step; the exponential does not.
+    /// The plain forward Euler loses (Dδt)²-order volume per step; the exponential does not.
     #[test]
     fn euler_update_loses_volume_at_second_order() {
         let (d, dt) = (2e-6, 500.0);
@@ -458,7 +458,7 @@ mod tests {
         (sum / n as f64, lo, hi, a)
     }
 
-    /// SPEC §6.2's sanity check: a compact (A = 1) column under the placeholder table
+    /// docs/model.md §6.2's sanity check: a compact (A = 1) column under the placeholder table
     /// equilibrates at about 3.3 m, with an annual range of 3.05–3.55 m.
     #[test]
     fn a_single_column_reaches_the_equilibrium_thickness() {
@@ -494,8 +494,8 @@ mod tests {
         assert!((sa - sh / 2.0).abs() < 1e-18);
     }
 
-    /// The zero-layer law under SPEC's monthly surface temperatures is the placeholder table
-    /// (which SPEC computed from it): every node and month to the table's 0.01 cm/day.
+    /// The zero-layer law under the monthly surface temperatures of docs/model.md §6.2 is the placeholder table
+    /// (which was computed from it): every node and month to the table's 0.01 cm/day.
     #[test]
     fn the_zero_layer_law_reproduces_the_placeholder_table() {
         const T_S: [f64; 12] = [
@@ -516,7 +516,7 @@ mod tests {
         assert!(zero_layer_rate(1.0, -10.0, 0) < zero_layer_rate(1.0, -30.0, 0));
     }
 
-    /// January air at SPEC's −32 °C gives the growth-table sources, through the same eqs 12–13.
+    /// January air at the −32 °C of docs/model.md §6.2 gives the growth-table sources, through the same eqs 12–13.
     #[test]
     fn air_temperature_sources_match_the_table_in_a_uniform_field() {
         let table_law = hibler();

@@ -6,7 +6,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::base::check::positive;
 
-/// Time discretisation of the divergence terms of eqs (10)–(11) (docs/model.md §6 **[DEC]**).
+/// Time discretisation of the divergence terms of eqs (10)–(11) (docs/model.md §6 **[choice]**).
 #[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default)]
 #[serde(rename_all = "kebab-case")]
 pub enum DivergenceUpdate {
@@ -14,7 +14,7 @@ pub enum DivergenceUpdate {
     /// and a·A to rounding (this project's default).
     #[default]
     Exponential,
-    /// The spec's forward Euler for h and A (h ← h(1 − Dδt)) with a ← a e^{Dδt}; loses
+    /// The plain forward Euler for h and A (h ← h(1 − Dδt)) with a ← a e^{Dδt}; loses
     /// O((Dδt)²) of volume per sub-step.
     Euler,
 }
@@ -69,7 +69,7 @@ pub enum ThermoSources {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum MonthInterpolation {
-    /// The calendar month's column (docs/model.md §6.2 [DEC]).
+    /// The calendar month's column (docs/model.md §6.2 [choice]).
     #[default]
     Step,
     /// Linear between mid-month values.

@@ -15,7 +15,7 @@ use crate::io::daily::ModelDay;
 use crate::io::iabp::BuoyRecord;
 use crate::sph::{Gaussian, Kernel};
 
-/// Settings of the validation (SPEC §10 defaults).
+/// Settings of the validation (docs/model.md §10 defaults).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Options {
     /// SPH length scale of the interpolation to the buoys, m (100 km).
@@ -44,7 +44,7 @@ impl Default for Options {
 }
 
 impl Options {
-    /// The options for a run at cell spacing `dx_m`. SPEC §10's 20 nearest cells are those of
+    /// The options for a run at cell spacing `dx_m`. docs/model.md §10's 20 nearest cells are those of
     /// the paper's 100-km lattice: they reach 2.5L, where the kernel's weight has fallen to
     /// e^−6. At a finer spacing the same 20 cells reach only 2.5Δx, and the un-normalised sum
     /// loses the rest of the kernel (at 25 km it returned 0.33 of a uniform flow, and the
@@ -59,7 +59,7 @@ impl Options {
     }
 }
 
-/// The cell spacing SPEC §10's interpolation was written for (the paper's 100 km), m.
+/// The cell spacing docs/model.md §10's interpolation was written for (the paper's 100 km), m.
 pub const REFERENCE_SPACING_M: f64 = 100e3;
 
 /// The seasons of the report: winter October–May, summer June–September. The paper gives no

@@ -1,4 +1,4 @@
-//! Validation against drifting buoys (Lindsay & Stern 2004 §3a, SPEC §10): daily buoy
+//! Validation against drifting buoys (Lindsay & Stern 2004 §3a, docs/model.md §10): daily buoy
 //! velocities from 00 UTC positions, daily-mean model velocities SPH-interpolated to the buoy
 //! mid-points, the statistics of [`stats`], seasons, and the baselines that give the model's
 //! skill a meaning: the wind itself through the Thomas (1999) linear model, and free drift.

@@ -12,7 +12,7 @@ use super::{Matched, Validation};
 use crate::io::{write_atomic, write_json};
 use crate::plot::{Geography, render_to_file};
 
-/// The paper's numbers (SPEC §10): 1993–97 run, and 1998 (Table 2 standard case).
+/// The paper's numbers (docs/model.md §10): 1993–97 run, and 1998 (Table 2 standard case).
 pub struct PaperNumbers {
     /// Label.
     pub label: &'static str,
@@ -122,7 +122,7 @@ pub fn markdown(v: &Validation, scenario: &str) -> String {
         "Run `{}` against the buoys of `{}`. Daily buoy velocities come from 00 UTC positions a day apart \
 (displacement in true metres over 86 400 s, at the mid-point). Model daily-mean velocities are \
 interpolated to the buoy mid-points by SPH (eq 2, L = {:.0} km, {} nearest cells, un-normalised). \
-Statistics follow SPEC §10: RMSD (eq 14), the complex fit U_model = A e^{{iθ}} U_buoy + D (eq 15) with \
+Statistics follow docs/model.md §10: RMSD (eq 14), the complex fit U_model = A e^{{iθ}} U_buoy + D (eq 15) with \
 its R², the speed bias, and the median R² over {:.0}-km × 1-month bins with at least {} buoy-days.\n",
         v.run_dir,
         v.buoys,

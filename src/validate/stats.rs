@@ -1,4 +1,4 @@
-//! Drift statistics of Lindsay & Stern (2004) §3a (SPEC §10): RMSD (eq 14), the complex
+//! Drift statistics of Lindsay & Stern (2004) §3a (docs/model.md §10): RMSD (eq 14), the complex
 //! least-squares fit w = A e^{iθ} z + D (eq 15) with its R², the speed bias, and the median R²
 //! over 160-km × 1-month bins (Thomas 1999). Vectors are complex numbers u + iv in plane axes.
 
@@ -46,7 +46,7 @@ impl Fit {
     }
 }
 
-/// Fit w = c z + D by complex least squares (SPEC §10): c = Σ(z−z̄)*(w−w̄)/Σ|z−z̄|², D = w̄ − c z̄,
+/// Fit w = c z + D by complex least squares (docs/model.md §10): c = Σ(z−z̄)*(w−w̄)/Σ|z−z̄|², D = w̄ − c z̄,
 /// R² = |Σ(z−z̄)*(w−w̄)|²/(Σ|z−z̄|² Σ|w−w̄|²). `None` with fewer than 3 pairs or no variance.
 pub fn complex_fit(z: &[C], w: &[C]) -> Option<Fit> {
     let n = z.len();

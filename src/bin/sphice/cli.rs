@@ -52,7 +52,7 @@ pub enum Command {
         #[command(subcommand)]
         what: Prep,
     },
-    /// Score a run against drifting buoys (SPEC §10): writes validation.json, validation.md and
+    /// Score a run against drifting buoys (docs/validation.md): writes validation.json, validation.md and
     /// figures into the run directory. Runs the free-drift baseline into RUN_DIR/free-drift
     /// unless it is there already, given with --free-drift, or turned off.
     Validate(ValidateArgs),
