@@ -14,7 +14,7 @@ fn main() {
 const SIDES: &[usize] = &[26, 51, 100, 200];
 
 fn arctic() -> Simulation {
-    let mut cfg = scenario::load("arctic-2024", &[]).expect("built in");
+    let mut cfg = scenario::read("arctic-2024", &[]).expect("built in");
     cfg.set_days(0.5).expect("valid");
     Simulation::new(cfg).expect("the embedded data")
 }

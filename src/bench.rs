@@ -75,7 +75,7 @@ pub fn run(
     lattices: bool,
     progress: &mut dyn FnMut(&Simulation),
 ) -> Result<serde_json::Value> {
-    let mut cfg = scenario::load(case, &[])?;
+    let mut cfg = scenario::read(case, &[])?;
     cfg.set_days(days)?;
     let mut sim = Simulation::new(cfg.clone())?;
     let rhs_arctic = rhs_ns_per_cell(&mut sim, 200);

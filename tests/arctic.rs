@@ -8,7 +8,7 @@ const SCENARIO: &str = "scenarios/arctic-2024.toml";
 
 /// The scenario's initial state.
 fn initial() -> Simulation {
-    Simulation::new(scenario::load(SCENARIO, &[]).unwrap()).unwrap()
+    Simulation::new(scenario::read(SCENARIO, &[]).unwrap()).unwrap()
 }
 
 #[test]
@@ -109,7 +109,7 @@ fn onshore_wind_never_puts_ice_on_land() {
         "wind={ kind = \"uniform\", u_ms = -10.0, v_ms = 0.0 }".to_string(),
         "time.end=2024-01-11".into(),
     ];
-    let cfg = scenario::load(SCENARIO, &over).unwrap();
+    let cfg = scenario::read(SCENARIO, &over).unwrap();
     let mut sim = Simulation::new(cfg).unwrap();
     let coast_distance = |sim: &Simulation, i: usize| {
         let b = &sim.dynamics.basin;
@@ -175,7 +175,7 @@ fn region_error(region: &str) -> String {
         format!("domain.region_lonlat={region}"),
         "domain.open_boundaries=[]".to_string(),
     ];
-    let cfg = scenario::load(SCENARIO, &over).unwrap();
+    let cfg = scenario::read(SCENARIO, &over).unwrap();
     match Simulation::new(cfg) {
         Ok(_) => panic!("region {region} was accepted"),
         Err(e) => format!("{e:#}"),
@@ -201,7 +201,7 @@ fn an_empty_domain_is_a_clear_error() {
 #[test]
 fn a_missing_coastline_file_is_named() {
     let over = ["domain.coastline=/nonexistent/coast.shp".to_string()];
-    let cfg = scenario::load(SCENARIO, &over).unwrap();
+    let cfg = scenario::read(SCENARIO, &over).unwrap();
     let msg = format!("{:#}", Simulation::new(cfg).err().unwrap());
     assert!(msg.contains("/nonexistent/coast.shp"), "{msg}");
 }
@@ -214,7 +214,7 @@ fn analysed_geostrophic_wind_matches_the_buoy_winds() {
     use sphice::forcing::slp;
     let path = std::path::Path::new("tests/fixtures/iabp/prepared_2024-01-10_3days.csv");
     let records = sphice::io::iabp::read_prepared(path).unwrap();
-    let cfg = scenario::load(
+    let cfg = scenario::read(
         SCENARIO,
         &["time.start=2024-01-10".into(), "time.end=2024-01-13".into()],
     )
@@ -257,7 +257,7 @@ fn a_run_outside_the_buoy_coverage_is_a_clear_error() {
         "time.end=2025-01-05".into(),
         "wind={ kind = \"iabp-slp\" }".into(),
     ];
-    let cfg = scenario::load(SCENARIO, &over).unwrap();
+    let cfg = scenario::read(SCENARIO, &over).unwrap();
     let msg = format!("{:#}", Simulation::new(cfg).err().unwrap());
     assert!(msg.contains("cover") && msg.contains("buoys"), "{msg}");
 }

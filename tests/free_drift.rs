@@ -35,7 +35,7 @@ fn analytic(cfg: &Config, ug: [f64; 2], f: f64, h: f64) -> (f64, f64) {
 
 #[test]
 fn analytic_solution_satisfies_the_balance_to_1e9() {
-    let cfg = scenario::load("free-drift", &[]).unwrap();
+    let cfg = scenario::read("free-drift", &[]).unwrap();
     let f = coriolis(80.0);
     let (s, phi) = analytic(&cfg, [10.0, 0.0], f, 1.0);
     let (u, v) = (s * phi.cos(), s * phi.sin());
@@ -54,7 +54,7 @@ fn analytic_solution_satisfies_the_balance_to_1e9() {
 /// The largest relative speed error and direction error (°) of the central 4 × 4 cells after
 /// the free-drift scenario's run with the given overrides.
 fn central_error(set: &[String]) -> (f64, f64) {
-    let cfg = scenario::load("free-drift", set).unwrap();
+    let cfg = scenario::read("free-drift", set).unwrap();
     let f = coriolis(cfg.geo.plane_lat_deg);
     let (s, phi) = analytic(&cfg, [10.0, 0.0], f, 1.0);
     let mut sim = Simulation::new(cfg).unwrap();

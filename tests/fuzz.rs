@@ -168,7 +168,7 @@ fn iabp_raw_files() {
     let input = std::fs::read(fixture("iabp/valid.csv")).unwrap();
     fuzz("iabp-raw", &input, 0, "csv", |p| {
         let _ = sphice::io::iabp::read_buoy_file(p);
-        let _ = sphice::io::iabp::records_from_raw(&[p.to_path_buf()]);
+        let _ = sphice::io::iabp::read_raw_records(&[p.to_path_buf()]);
     });
 }
 
@@ -185,7 +185,7 @@ fn iabp_prepared_files() {
 fn configurations() {
     for (name, text) in sphice::scenario::BUILTIN {
         fuzz(&format!("toml-{name}"), text.as_bytes(), 0, "toml", |p| {
-            if let Ok(cfg) = Config::load(p, &[]) {
+            if let Ok(cfg) = Config::read(p, &[]) {
                 let _ = cfg.to_toml();
             }
         });

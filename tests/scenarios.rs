@@ -29,7 +29,7 @@ fn assert_finite_and_inside(sim: &Simulation) {
 
 #[test]
 fn box_runs_to_completion_inside_the_basin() {
-    let cfg = scenario::load("box", &[]).unwrap();
+    let cfg = scenario::read("box", &[]).unwrap();
     let mut sim = Simulation::new(cfg).unwrap();
     sim.run(&mut []).unwrap();
     assert!((sim.t - 3.0 * 86_400.0).abs() < 1e-6);
@@ -50,7 +50,7 @@ fn box_runs_to_completion_inside_the_basin() {
 /// rounding through a day of convergent, divergent and shearing box flow.
 #[test]
 fn ice_volume_is_conserved_while_cells_only_move() {
-    let cfg = scenario::load("box", &["sph.smooth_ice=false".into()]).unwrap();
+    let cfg = scenario::read("box", &["sph.smooth_ice=false".into()]).unwrap();
     let mut sim = Simulation::new(cfg).unwrap();
     let v0 = sim.cells.volume();
     let area0: f64 = sim.cells.area.iter().sum();
@@ -74,7 +74,7 @@ fn a_run_writes_its_outputs_and_is_reproducible() {
     let cfg = config("free-drift", &[], 1.0);
     let s1 = run_into(cfg.clone(), &dir.join("a"));
     // the written configuration reproduces the run exactly
-    let again = sphice::config::Config::load(&dir.join("a/config.toml"), &[]).unwrap();
+    let again = sphice::config::Config::read(&dir.join("a/config.toml"), &[]).unwrap();
     assert_eq!(again, cfg);
     let s2 = run_into(again, &dir.join("b"));
     assert_eq!(s1.substeps_accepted, s2.substeps_accepted);
@@ -107,7 +107,7 @@ fn results_do_not_depend_on_the_thread_count() {
             .build()
             .unwrap();
         pool.install(|| {
-            let cfg = scenario::load("box", set).unwrap();
+            let cfg = scenario::read("box", set).unwrap();
             let mut sim = Simulation::new(cfg).unwrap();
             sim.full_step().unwrap();
             sim.cells

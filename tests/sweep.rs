@@ -28,7 +28,7 @@ values = [0.0009, 0.0015, -1.0]
 "#,
     )
     .unwrap();
-    let f = SweepFile::load(&file).unwrap();
+    let f = SweepFile::read(&file).unwrap();
     let out = dir.join("out");
     let s = run(&f, &dir, &out, &|_| {}).unwrap();
     assert_eq!(s.ran, 4);
@@ -65,7 +65,7 @@ values = [0.0009, 0.0015, -1.0]
 #[test]
 fn the_paper_tables_sweep_has_the_papers_rows() {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/sweeps/paper-tables.toml");
-    let f = SweepFile::load(std::path::Path::new(path)).unwrap();
+    let f = SweepFile::read(std::path::Path::new(path)).unwrap();
     let v = f.variants().unwrap();
     assert_eq!(v.len(), 17);
     assert_eq!(v[0].parameter, "standard case");

@@ -107,11 +107,6 @@ impl Config {
             .with_context(|| format!("in config file {}", path.display()))
     }
 
-    /// [`Config::read`], by the name the callers above the configuration use.
-    pub fn load(path: &Path, overrides: &[String]) -> Result<Config> {
-        Self::read(path, overrides)
-    }
-
     /// Parse TOML text, apply overrides, deserialize, resolve and validate.
     pub fn from_toml_str(text: &str, overrides: &[String]) -> Result<Config> {
         let table: toml::Table = text.parse().context("TOML syntax error")?;

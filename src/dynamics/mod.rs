@@ -1223,7 +1223,7 @@ mod tests {
     /// 1 N/m² (full strength is 10 N/m²), and directly behind the coast it is full strength.
     #[test]
     fn coastal_force_is_continuous_at_the_end_of_a_clipped_coastline() {
-        let cfg = crate::scenario::load("arctic-2024", &[]).unwrap();
+        let cfg = crate::scenario::read("arctic-2024", &[]).unwrap();
         let d = dynamics(&cfg);
         let (x0, y0) = (-1_032_506.0, -585_384.0);
         let mut worst: f64 = 0.0;
@@ -1260,7 +1260,7 @@ mod tests {
     /// on the Arctic case.
     #[test]
     fn fused_advecting_velocity_equals_the_separate_sum() {
-        let cfg = crate::scenario::load("arctic-2024", &[]).unwrap();
+        let cfg = crate::scenario::read("arctic-2024", &[]).unwrap();
         let mut sim = crate::simulation::Simulation::new(cfg).unwrap();
         sim.rebuild_neighbours();
         let mut pts = sim.points();

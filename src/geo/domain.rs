@@ -20,7 +20,7 @@ pub const BUILTIN_NE110M: &str = include_str!("../../assets/coastline_ne110m.geo
 
 /// Load a coastline by its configuration name: `builtin:ne110m`, a `.geojson` asset, or a
 /// shapefile.
-pub fn load_coastline(spec: &str) -> Result<Coastline> {
+pub fn read_coastline(spec: &str) -> Result<Coastline> {
     if spec == "builtin:ne110m" {
         return Coastline::from_geojson(BUILTIN_NE110M, "built-in coastline builtin:ne110m");
     }
@@ -103,7 +103,7 @@ fn resample_ring(ring: &[[f64; 2]], spacing: f64) -> Vec<[f64; 2]> {
 /// Build the basin of a region domain.
 pub fn build_region(d: &DomainConfig, proj: &Projection) -> Result<Basin> {
     let spacing = d.coast_spacing_m.expect("resolved");
-    let coast = load_coastline(&d.coastline)?;
+    let coast = read_coastline(&d.coastline)?;
     let polygon = proj.lonlat_to_xy(&d.region_lonlat);
     check_simple(&polygon).context("config key `domain.region_lonlat`")?;
     let (mut bx0, mut bx1, mut by0, mut by1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);

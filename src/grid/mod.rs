@@ -153,8 +153,8 @@ pub fn parse_length(s: &str) -> Result<f64> {
 }
 
 /// A run directory's configuration, basin and trajectories.
-fn open_run(dir: &Path) -> Result<(Config, Basin, Trajectories)> {
-    let cfg = Config::load(&dir.join("config.toml"), &[])
+fn read_run(dir: &Path) -> Result<(Config, Basin, Trajectories)> {
+    let cfg = Config::read(&dir.join("config.toml"), &[])
         .with_context(|| format!("{} is not a run directory", dir.display()))?;
     let basin = crate::scenario::basin(&cfg)?;
     let traj = Trajectories::read(&dir.join("trajectories.nc"))?;
@@ -169,7 +169,7 @@ pub fn grid_dir(
     every: usize,
     out: Option<&Path>,
 ) -> Result<GridFields> {
-    let (cfg, basin, traj) = open_run(dir)?;
+    let (cfg, basin, traj) = read_run(dir)?;
     let times: Vec<usize> = (0..traj.times_s.len()).step_by(every.max(1)).collect();
     let g = grid_run(&cfg, &basin, &traj, spacing, length, &times)?;
     let proj = Projection::from_section(&cfg.geo);
@@ -414,7 +414,7 @@ pub fn grid_daily_dir(
     length: Option<f64>,
     out: Option<&Path>,
 ) -> Result<GridFields> {
-    let (cfg, basin, traj) = open_run(dir)?;
+    let (cfg, basin, traj) = read_run(dir)?;
     let g = grid_daily(&cfg, &basin, &traj, spacing, length)?;
     let proj = Projection::from_section(&cfg.geo);
     let path = out.map_or_else(|| dir.join("grid_daily.nc"), Path::to_path_buf);

@@ -141,7 +141,7 @@ pub fn thickness_at(g: &PlaneGrid, x: f64, y: f64, fallback: f64) -> (f64, bool)
 }
 
 /// Load a thickness grid by configuration name: `builtin:icesat-fm` or a plane-grid CSV.
-pub fn load_thickness(spec: &str) -> Result<PlaneGrid> {
+pub fn read_thickness(spec: &str) -> Result<PlaneGrid> {
     let g = if spec == "builtin:icesat-fm" {
         PlaneGrid::parse(BUILTIN_ICESAT_FM, "builtin:icesat-fm")?
     } else {
@@ -193,7 +193,7 @@ mod tests {
 
     #[test]
     fn builtin_asset_parses_and_is_thick_near_the_pole() {
-        let g = load_thickness("builtin:icesat-fm").unwrap();
+        let g = read_thickness("builtin:icesat-fm").unwrap();
         let (h, fb) = thickness_at(&g, 0.0, -300e3, 2.5);
         assert!(!fb && (1.5..5.0).contains(&h), "{h}");
     }

@@ -46,7 +46,7 @@ impl Default for DomainPlot {
 /// Fails if one of the files is missing or malformed (the message names the
 /// file), if the first record has no cell, or on drawing and I/O errors.
 pub fn plot_domain(dir: &Path, out: &Path, opts: &DomainPlot) -> Result<()> {
-    let figure = DomainFigure::load(dir)?;
+    let figure = DomainFigure::read(dir)?;
     render_to_file(out, (opts.width, opts.height), opts.svg, &figure)
 }
 
@@ -122,7 +122,7 @@ fn record_date(units: Option<&str>, time_s: f64) -> Option<String> {
 }
 
 impl DomainFigure {
-    fn load(dir: &Path) -> Result<Self> {
+    fn read(dir: &Path) -> Result<Self> {
         let coast = read_coast_csv(&dir.join("coast.csv"))?;
         let geo = read_domain_geojson(&dir.join("domain.geojson"))?;
         let traj_path = dir.join("trajectories.nc");

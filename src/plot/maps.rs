@@ -269,7 +269,7 @@ pub fn run_geography(dir: &std::path::Path) -> Result<Option<Geography>> {
     }
 }
 
-fn load_run(
+fn read_run(
     dir: &std::path::Path,
 ) -> Result<(
     crate::config::Config,
@@ -277,7 +277,7 @@ fn load_run(
     Option<Geography>,
 )> {
     use anyhow::Context;
-    let cfg = crate::config::Config::load(&dir.join("config.toml"), &[])
+    let cfg = crate::config::Config::read(&dir.join("config.toml"), &[])
         .with_context(|| format!("{} is not a run directory", dir.display()))?;
     let traj = crate::io::trajectories::Trajectories::read(&dir.join("trajectories.nc"))?;
     Ok((cfg, traj, run_geography(dir)?))
@@ -357,7 +357,7 @@ pub fn plot_trajectories(
     out: &std::path::Path,
     svg: bool,
 ) -> Result<()> {
-    let (cfg, traj, geo) = load_run(dir)?;
+    let (cfg, traj, geo) = read_run(dir)?;
     let ks = period_outputs(&traj, from, days)?;
     let (ka, kb) = (ks[0], *ks.last().expect("two or more"));
     let tracks = tracks_at(&traj, &ks);
@@ -456,7 +456,7 @@ pub fn plot_field(
     svg: bool,
 ) -> Result<()> {
     use anyhow::bail;
-    let (cfg, traj, geo) = load_run(dir)?;
+    let (cfg, traj, geo) = read_run(dir)?;
     let k = nearest_output(&traj, time)?;
     let basin = crate::scenario::basin(&cfg)?;
     let g = crate::grid::grid_run(&cfg, &basin, &traj, spacing, None, &[k])?;
@@ -568,7 +568,7 @@ pub fn animate_trajectories(
     out_dir: &std::path::Path,
 ) -> Result<usize> {
     use anyhow::Context;
-    let (cfg, traj, geo) = load_run(dir)?;
+    let (cfg, traj, geo) = read_run(dir)?;
     let ks = period_outputs(&traj, from, days)?;
     std::fs::create_dir_all(out_dir)
         .with_context(|| format!("cannot create {}", out_dir.display()))?;
@@ -600,7 +600,7 @@ pub fn plot_origins(
     svg: bool,
 ) -> Result<()> {
     use anyhow::bail;
-    let (cfg, traj, geo) = load_run(dir)?;
+    let (cfg, traj, geo) = read_run(dir)?;
     if traj.regions.is_empty() {
         bail!(
             "{}: the run traced no source regions (set [[tracing.regions]] in the scenario)",

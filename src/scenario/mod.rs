@@ -37,13 +37,13 @@ pub fn builtin(name: &str) -> Option<&'static str> {
 }
 
 /// Load a scenario from a file path, or by built-in name when no such file exists.
-pub fn load(spec: &str, overrides: &[String]) -> Result<Config> {
-    load_in(spec, Path::new("."), overrides)
+pub fn read(spec: &str, overrides: &[String]) -> Result<Config> {
+    read_in(spec, Path::new("."), overrides)
 }
 
-/// [`load`] with a relative `spec` tried against `dir` first (a sweep file's base).
-pub fn load_in(spec: &str, dir: &Path, overrides: &[String]) -> Result<Config> {
-    let (table, origin) = load_table(spec, dir, 0)?;
+/// [`read`] with a relative `spec` tried against `dir` first (a sweep file's base).
+pub fn read_in(spec: &str, dir: &Path, overrides: &[String]) -> Result<Config> {
+    let (table, origin) = read_table(spec, dir, 0)?;
     Config::from_table(table, overrides).map_err(|e| e.context(format!("in {origin}")))
 }
 
@@ -52,7 +52,7 @@ const MAX_BASE_DEPTH: usize = 8;
 
 /// The TOML table of a scenario (a path, tried relative to `dir`, or a built-in name) with its
 /// `scenario.base` chain merged underneath, and a description of where it came from.
-fn load_table(spec: &str, dir: &Path, depth: usize) -> Result<(toml::Table, String)> {
+fn read_table(spec: &str, dir: &Path, depth: usize) -> Result<(toml::Table, String)> {
     let candidate = dir.join(spec);
     let (text, origin, here) = if candidate.exists() {
         let text = crate::base::limits::read_config_text(&candidate, "config file")?;
@@ -90,7 +90,7 @@ fn load_table(spec: &str, dir: &Path, depth: usize) -> Result<(toml::Table, Stri
     if depth >= MAX_BASE_DEPTH {
         bail!("`scenario.base` in {origin}: more than {MAX_BASE_DEPTH} levels of bases (a cycle?)");
     }
-    let (mut merged, _) = load_table(&base, &here, depth + 1)
+    let (mut merged, _) = read_table(&base, &here, depth + 1)
         .with_context(|| format!("the base `{base}` of {origin}"))?;
     crate::config::merge_tables(&mut merged, table);
     Ok((merged, origin))
@@ -99,9 +99,9 @@ fn load_table(spec: &str, dir: &Path, depth: usize) -> Result<(toml::Table, Stri
 /// The `box` scenario on an `n` × `n` lattice at its 40-km spacing, the basin grown to fit
 /// (n · 40 km square): the synthetic cases of the benchmarks and of `sphice bench`'s scaling.
 pub fn box_lattice(n: usize, days: f64) -> Result<Config> {
-    let base = load("box", &[])?;
+    let base = read("box", &[])?;
     let side = n as f64 * base.grid.dx_m;
-    let mut cfg = load(
+    let mut cfg = read(
         "box",
         &[
             format!("grid.nx={n}"),
@@ -136,7 +136,7 @@ pub fn basin(cfg: &Config) -> Result<Basin> {
 pub fn build(cfg: &Config) -> Result<Initial> {
     let basin = basin(cfg)?;
     let thickness = match &cfg.ice {
-        IceInit::Gridded { file, .. } => Some(crate::io::icesat::load_thickness(file)?),
+        IceInit::Gridded { file, .. } => Some(crate::io::icesat::read_thickness(file)?),
         _ => None,
     };
     let g = &cfg.grid;
@@ -280,7 +280,7 @@ mod tests {
     #[test]
     fn builtin_scenarios_parse_and_build() {
         for (name, _) in BUILTIN {
-            let cfg = load(name, &[]).unwrap();
+            let cfg = read(name, &[]).unwrap();
             let init = build(&cfg).unwrap();
             assert!(!init.cells.is_empty(), "{name}");
         }
@@ -288,7 +288,7 @@ mod tests {
 
     #[test]
     fn box_scenario_is_hunke_2001() {
-        let cfg = load("box", &[]).unwrap();
+        let cfg = read("box", &[]).unwrap();
         let init = build(&cfg).unwrap();
         assert_eq!(init.cells.len(), 32 * 32);
         // h = 2 A, A linear in x from the west wall
@@ -313,8 +313,8 @@ mod tests {
              [wind]\nkind = \"zero\"\n",
         )
         .unwrap();
-        let c = load(child.to_str().unwrap(), &[]).unwrap();
-        let base = load("free-drift", &[]).unwrap();
+        let c = read(child.to_str().unwrap(), &[]).unwrap();
+        let base = read("free-drift", &[]).unwrap();
         assert_eq!(c.physics.cg, 0.002);
         assert_eq!(c.wind, crate::config::VectorFieldConfig::Zero);
         assert_eq!((c.grid.nx, c.ice.clone()), (base.grid.nx, base.ice.clone()));
@@ -326,7 +326,7 @@ mod tests {
             "[scenario]\nbase = \"child.toml\"\n[physics]\ncw = 0.01\n",
         )
         .unwrap();
-        let g = load(
+        let g = read(
             dir.join("grandchild.toml").to_str().unwrap(),
             &["physics.cg=0.003".into()],
         )
@@ -334,7 +334,7 @@ mod tests {
         assert_eq!((g.physics.cg, g.physics.cw), (0.003, 0.01));
         assert_eq!(g.wind, crate::config::VectorFieldConfig::Zero);
         std::fs::write(&child, "[scenario]\nbase = \"child.toml\"\n").unwrap();
-        let e = format!("{:#}", load(child.to_str().unwrap(), &[]).unwrap_err());
+        let e = format!("{:#}", read(child.to_str().unwrap(), &[]).unwrap_err());
         assert!(e.contains("levels of bases"), "{e}");
         std::fs::remove_dir_all(&dir).ok();
     }
@@ -347,8 +347,8 @@ mod tests {
             env!("CARGO_MANIFEST_DIR"),
             "/scenarios/arctic-fnoc-1982-1992.toml"
         );
-        let c = load(path, &[]).unwrap();
-        let a = load("arctic-2024", &[]).unwrap();
+        let c = read(path, &[]).unwrap();
+        let a = read("arctic-2024", &[]).unwrap();
         assert_eq!(c.domain, a.domain);
         assert_eq!(c.tracing, a.tracing);
         assert!(matches!(
@@ -371,8 +371,8 @@ mod tests {
             env!("CARGO_MANIFEST_DIR"),
             "/scenarios/arctic-2024-fast.toml"
         );
-        let mut c = load(path, &[]).unwrap();
-        let a = load("arctic-2024", &[]).unwrap();
+        let mut c = read(path, &[]).unwrap();
+        let a = read("arctic-2024", &[]).unwrap();
         assert_eq!(c.time.integrator, crate::config::IntegratorKind::Ros2);
         assert_eq!(c.time.tol_velocity_ms, 0.1);
         assert_eq!(c.time.tol_position_m, 200.0);
@@ -388,7 +388,7 @@ mod tests {
     #[test]
     fn the_25_km_scenario_is_the_fast_one_with_these_overrides() {
         let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/");
-        let mut c = load(&format!("{dir}arctic-2024-25km.toml"), &[]).unwrap();
+        let mut c = read(&format!("{dir}arctic-2024-25km.toml"), &[]).unwrap();
         let sets = [
             "grid.nx=241",
             "grid.ny=241",
@@ -397,7 +397,7 @@ mod tests {
             "cells.areas=\"voronoi-conserving\"",
         ];
         let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
-        let f = load(&format!("{dir}arctic-2024-fast.toml"), &sets).unwrap();
+        let f = read(&format!("{dir}arctic-2024-fast.toml"), &sets).unwrap();
         assert_eq!(c.grid.dx_m, 25_000.0);
         assert_eq!(c.cells.areas, crate::config::AreaUpdate::VoronoiConserving);
         assert_eq!(c.sph.stress_ref, crate::config::StressRefKind::Parent);
@@ -407,7 +407,7 @@ mod tests {
 
     #[test]
     fn unknown_scenario_lists_builtins() {
-        let e = load("no-such-scenario", &[]).err().unwrap();
+        let e = read("no-such-scenario", &[]).err().unwrap();
         assert!(format!("{e:#}").contains("free-drift"));
     }
 }

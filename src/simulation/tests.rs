@@ -29,7 +29,7 @@ fn regression_the_rhs_of_a_new_simulation_had_no_neighbour_sums() {
 /// start.
 #[test]
 fn regression_a_failed_full_step_left_its_cells_half_advanced() {
-    let cfg = crate::scenario::load(
+    let cfg = crate::scenario::read(
         "free-drift",
         &[
             "thermo.sources=\"growth-table\"".into(),
@@ -54,7 +54,7 @@ fn regression_a_failed_full_step_left_its_cells_half_advanced() {
 /// booked as melted, and the rest of the pack (ids, state, origins) is untouched.
 #[test]
 fn ice_free_cells_are_removed_and_booked() {
-    let cfg = crate::scenario::load("free-drift", &[]).unwrap();
+    let cfg = crate::scenario::read("free-drift", &[]).unwrap();
     let mut sim = Simulation::new(cfg).unwrap();
     let n = sim.cells.len();
     sim.cells.h[3] = 1e-3; // at the threshold: removed
@@ -81,7 +81,7 @@ fn ice_free_cells_are_removed_and_booked() {
 /// polygons of cells and coastal points tile the closed box exactly.
 #[test]
 fn voronoi_areas_are_the_lattice_spacing_and_tile_the_box() {
-    let cfg = crate::scenario::load("box", &[]).unwrap();
+    let cfg = crate::scenario::read("box", &[]).unwrap();
     let sim = Simulation::new(cfg).unwrap();
     let a = sim.voronoi_areas();
     let n = sim.cells.len();
@@ -112,7 +112,7 @@ fn voronoi_areas_are_the_lattice_spacing_and_tile_the_box() {
 /// The conserving reset keeps volume and ice area while it moves area between cells.
 #[test]
 fn the_conserving_voronoi_reset_keeps_volume() {
-    let cfg = crate::scenario::load("box", &["cells.areas=\"voronoi-conserving\"".into()]).unwrap();
+    let cfg = crate::scenario::read("box", &["cells.areas=\"voronoi-conserving\"".into()]).unwrap();
     let mut sim = Simulation::new(cfg).unwrap();
     // perturb the lattice so the polygons differ from the initial areas
     for i in 0..sim.cells.len() {
@@ -140,7 +140,7 @@ fn the_conserving_voronoi_reset_keeps_volume() {
 }
 
 fn cleared_free_drift(month: &str) -> (Simulation, Vec<[f64; 2]>) {
-    let cfg = crate::scenario::load(
+    let cfg = crate::scenario::read(
         "free-drift",
         &[
             "thermo.sources=\"growth-table\"".into(),
@@ -205,7 +205,7 @@ fn new_cells_form_in_a_cleared_region_when_open_water_freezes() {
 #[test]
 fn no_new_cell_in_a_gap_of_a_compact_pack() {
     let gap = |max_a: f64| {
-        let cfg = crate::scenario::load(
+        let cfg = crate::scenario::read(
             "free-drift",
             &[
                 "thermo.sources=\"growth-table\"".into(),
@@ -286,7 +286,7 @@ fn yearly_ranges_and_export_per_year() {
 #[test]
 fn conserving_ice_smoothing_keeps_volume_where_shepard_makes_it() {
     let run = |rule: IceSmoothing, uniform: bool| {
-        let mut cfg = crate::scenario::load("free-drift", &[]).unwrap();
+        let mut cfg = crate::scenario::read("free-drift", &[]).unwrap();
         cfg.sph.ice_smoothing = rule;
         cfg.sph.smooth_velocity = false;
         let mut sim = Simulation::new(cfg).unwrap();

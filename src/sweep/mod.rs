@@ -151,7 +151,7 @@ pub struct VariantResult {
 
 impl SweepFile {
     /// Read and check a sweep file.
-    pub fn load(path: &Path) -> Result<SweepFile> {
+    pub fn read(path: &Path) -> Result<SweepFile> {
         let text = crate::base::limits::read_config_text(path, "sweep file")?;
         let f: SweepFile = toml::from_str(&text)
             .map_err(|e| anyhow::anyhow!("sweep file {}: {e}", path.display()))?;
@@ -290,7 +290,7 @@ impl SweepFile {
     /// The resolved configuration of a variant (`sweep_dir` resolves a relative base).
     pub fn config(&self, v: &Variant, sweep_dir: &Path) -> Result<Config> {
         let set: Vec<String> = [self.sweep.set.clone(), v.set.clone()].concat();
-        let mut cfg = crate::scenario::load_in(&self.sweep.base, sweep_dir, &set)
+        let mut cfg = crate::scenario::read_in(&self.sweep.base, sweep_dir, &set)
             .with_context(|| format!("variant {} ({} = {})", v.id, v.parameter, v.value))?;
         if let Some(d) = self.sweep.days {
             cfg.set_days(d)?;

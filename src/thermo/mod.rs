@@ -84,7 +84,7 @@ impl GrowthTable {
     }
 
     /// The table a configuration names.
-    pub fn load(spec: &str) -> Result<GrowthTable> {
+    pub fn read(spec: &str) -> Result<GrowthTable> {
         if spec == "builtin:placeholder" {
             return Self::parse(BUILTIN_GROWTH_TABLE, spec);
         }
@@ -271,7 +271,7 @@ pub fn from_section(
     Ok(match t.sources {
         ThermoSources::None => Box::new(NoSources),
         ThermoSources::GrowthTable => Box::new(Hibler {
-            table: GrowthTable::load(&t.growth_table)
+            table: GrowthTable::read(&t.growth_table)
                 .context("config key `thermo.growth_table`")?,
             h_lead: t.h_lead_m,
             start: run.start,

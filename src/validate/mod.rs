@@ -65,7 +65,7 @@ pub fn validate_dir_with(
     opts: &Options,
 ) -> Result<Validation> {
     use anyhow::Context;
-    let cfg = crate::config::Config::load(&dir.join("config.toml"), &[])
+    let cfg = crate::config::Config::read(&dir.join("config.toml"), &[])
         .with_context(|| format!("{} is not a run directory", dir.display()))?;
     let opts = &opts.for_spacing(cfg.grid.dx_m);
     let traj = Trajectories::read(&dir.join("trajectories.nc"))?;

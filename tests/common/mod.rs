@@ -33,7 +33,7 @@ pub fn clean(dir: &Path) {
 /// days.
 pub fn config(scenario: &str, set: &[&str], days: f64) -> Config {
     let set: Vec<String> = set.iter().map(|s| s.to_string()).collect();
-    let mut cfg = sphice::scenario::load(scenario, &set).unwrap();
+    let mut cfg = sphice::scenario::read(scenario, &set).unwrap();
     cfg.set_days(days).unwrap();
     cfg
 }

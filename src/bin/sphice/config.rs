@@ -16,7 +16,7 @@ pub struct ConfigArgs {
 impl ConfigArgs {
     /// Print the resolved configuration as TOML on stdout.
     pub fn execute(self) -> Result<()> {
-        scenario::load(&self.scenario, &self.set)
+        scenario::read(&self.scenario, &self.set)
             .and_then(|c| c.to_toml())
             .map(|t| print!("{t}"))
     }

@@ -138,7 +138,7 @@ fn run(
     days: Option<f64>,
     opts: &RunOptions,
 ) -> Result<PathBuf> {
-    let mut cfg = scenario::load(scenario_spec, &set)?;
+    let mut cfg = scenario::read(scenario_spec, &set)?;
     let out = out.unwrap_or_else(|| PathBuf::from("out").join(&cfg.scenario.name));
     if let Some(d) = days {
         cfg.set_days(d)?;
@@ -182,7 +182,7 @@ fn run_from(from: RunFrom, out: &Path, opts: &RunOptions) -> Result<()> {
 
 /// Run `cfg` into `dir` unless a complete run of the same configuration is there already.
 pub fn companion(cfg: &sphice::config::Config, dir: &Path, what: &str) -> Result<()> {
-    let same = sphice::config::Config::load(&dir.join("config.toml"), &[]).is_ok_and(|c| &c == cfg)
+    let same = sphice::config::Config::read(&dir.join("config.toml"), &[]).is_ok_and(|c| &c == cfg)
         && std::fs::read_to_string(dir.join("run.json"))
             .ok()
             .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())

@@ -18,7 +18,7 @@ impl SweepArgs {
     /// `sphice sweep FILE`: run what is not done yet, then say where the tables are.
     pub fn execute(self) -> Result<()> {
         let file = &self.file;
-        let f = sphice::sweep::SweepFile::load(file)?;
+        let f = sphice::sweep::SweepFile::read(file)?;
         let out = self
             .out
             .unwrap_or_else(|| PathBuf::from("out").join(format!("sweep-{}", f.sweep.name)));

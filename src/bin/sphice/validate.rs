@@ -59,7 +59,7 @@ pub fn validate(
     unassimilated: Option<PathBuf>,
     withheld: Option<(f64, u64)>,
 ) -> Result<()> {
-    let cfg = sphice::config::Config::load(&run_dir.join("config.toml"), &[])
+    let cfg = sphice::config::Config::read(&run_dir.join("config.toml"), &[])
         .with_context(|| format!("{} is not a run directory", run_dir.display()))?;
     let fd_dir = if no_free_drift {
         None

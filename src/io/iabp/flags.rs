@@ -7,7 +7,7 @@ use chrono::TimeDelta;
 use super::raw::BuoyTrack;
 use crate::base::ring::in_ring;
 use crate::geo::coastline::Coastline;
-use crate::geo::domain::load_coastline;
+use crate::geo::domain::read_coastline;
 use crate::geo::{Ellipsoid, Projection};
 
 /// A day is "still" when every fix stays within this distance of the day's first fix, km.
@@ -93,7 +93,7 @@ impl LandMask {
 
     /// The committed Natural Earth 1:110m coastline (`builtin:ne110m`, 55–90° N).
     pub fn builtin() -> Result<LandMask> {
-        Ok(LandMask::from_coastline(&load_coastline("builtin:ne110m")?))
+        Ok(LandMask::from_coastline(&read_coastline("builtin:ne110m")?))
     }
 
     /// Whether the plane point (x, y) is on land. The point is nudged by ~0.1 mm so that it

@@ -75,7 +75,7 @@ pub mod resample;
 mod tests;
 
 pub use flags::{LandMask, STILL_DAY_KM, median_position, set_flags, still_days};
-pub use prep::{PREPARED_LAT_MIN, PrepSummary, prep_iabp, records_from_raw};
+pub use prep::{PREPARED_LAT_MIN, PrepSummary, prep_iabp, read_raw_records};
 pub use prepared::{PREPARED_HEADER, parse_prepared, read_prepared, write_prepared};
 pub use raw::{
     BP_RANGE, BuoyFix, BuoyTrack, DropCounts, DropReport, MISSING, RAW_HEADER, doy_to_time,
@@ -94,7 +94,7 @@ pub const BUILTIN_IABP_2024H1: &str = include_str!("../../../assets/iabp_2024h1.
 /// Buoy records from any source, the one loader of the model: `builtin:iabp-2024h1` (the
 /// committed records), a prepared file (`sphice prep iabp`: a single file that starts with
 /// [`PREPARED_HEADER`]), or raw IABP files and directories, which are read, flagged and
-/// resampled as `sphice prep iabp` does ([`records_from_raw`]).
+/// resampled as `sphice prep iabp` does ([`read_raw_records`]).
 pub fn read_records(inputs: &[PathBuf]) -> Result<Vec<BuoyRecord>> {
     if let [one] = inputs {
         if one.as_os_str() == BUILTIN_IABP_2024H1_NAME {
@@ -107,7 +107,7 @@ pub fn read_records(inputs: &[PathBuf]) -> Result<Vec<BuoyRecord>> {
             }
         }
     }
-    Ok(records_from_raw(inputs)?.0)
+    Ok(read_raw_records(inputs)?.0)
 }
 
 /// The records a configuration key names ([`read_records`] of its `;`-separated paths, or

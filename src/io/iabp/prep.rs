@@ -111,7 +111,7 @@ fn prepare(inputs: &[PathBuf]) -> Result<Prepared> {
 
 /// The 12-hourly records of raw IABP files (a directory or a list), as `sphice prep iabp`
 /// makes them, with the rows dropped per reason.
-pub fn records_from_raw(inputs: &[PathBuf]) -> Result<(Vec<BuoyRecord>, DropReport)> {
+pub fn read_raw_records(inputs: &[PathBuf]) -> Result<(Vec<BuoyRecord>, DropReport)> {
     let p = prepare(inputs)?;
     Ok((p.records, p.drops))
 }
