@@ -1,35 +1,72 @@
-//! Time stepping of the cell ODE system.
+//! Time stepping of the cell ODE system (docs/model.md §8.1).
 //!
-//! This module owns the adaptive Runge–Kutta–Fehlberg 4(5) integrator (SPEC §8.1) that advances
-//! the state vector of all cells from one output time to the next ("full step"), choosing its own
-//! internal sub-steps. The 5th-order solution is propagated (local extrapolation, as in the
-//! Watts & Shampine RKF45 code) and the embedded 4th-order solution only provides the error
-//! estimate, which is tested against per-component *absolute* tolerances. [`rkc`] holds a
-//! second-order Runge–Kutta–Chebyshev alternative for stiff (viscous-regime) configurations,
-//! [`ros2`] a second-order Rosenbrock–W alternative that treats each cell's water drag
-//! implicitly.
+//! This module owns what every integrator shares: the [`Stepper`] trait (one trial step of
+//! size h from (t, y): the candidate state and its error ratio), the one adaptive loop
+//! [`Adaptive`] that advances the state of all cells from one output time to the next ("full
+//! step") with its own internal sub-steps, and the step-size controllers ([`StepControl`]: the
+//! elementary one and Gustafsson's PI one, with the constants each stepper's [`ControlLaw`]
+//! sets). The driver also owns the guards (h_min, the sub-step limit, non-finite values, exact
+//! arrival at `tout` without slivers), the [`OdeSystem::accepted`] callback, the
+//! [`StepStats`] counting and the [`ControllerState`] a checkpoint saves.
+//!
+//! The steppers hold only their stages: [`rkf45`] the paper's Runge–Kutta–Fehlberg 4(5),
+//! [`rkc`] a second-order Runge–Kutta–Chebyshev alternative for stiff (viscous-regime)
+//! configurations, [`ros2`] a second-order Rosenbrock–W alternative that treats each cell's
+//! water drag implicitly. [`Integrator`] is the run's choice among the three.
 
 use thiserror::Error;
 
+use crate::config::IntegratorKind;
+
 pub mod rkc;
+pub mod rkf45;
 pub mod ros2;
+#[cfg(test)]
+mod contract_tests;
 #[cfg(test)]
 mod test_systems;
 
+pub use rkc::{Rkc, RkcOptions};
+pub use rkf45::Rkf45;
+pub use ros2::Ros2;
+
 /// The integrator of a run: the paper's RKF45, RKC2 for viscous stiffness, or ROS2 for the
-/// cell-local (drag) stiffness.
+/// cell-local (drag) stiffness, each in the [`Adaptive`] driver.
 #[derive(Debug, Clone)]
 pub enum Integrator {
     /// Runge–Kutta–Fehlberg 4(5) (the paper's choice).
-    Rkf45(Rkf45),
+    Rkf45(Adaptive<Rkf45>),
     /// Second-order Runge–Kutta–Chebyshev.
-    Rkc(rkc::Rkc),
+    Rkc(Adaptive<Rkc>),
     /// Second-order Rosenbrock–W with the cell-local velocity blocks implicit.
-    Ros2(ros2::Ros2),
+    Ros2(Adaptive<Ros2>),
+}
+
+/// `$body` with `$d` bound to the [`Adaptive`] driver inside an [`Integrator`].
+macro_rules! with_driver {
+    ($self:expr, $d:ident => $body:expr) => {
+        match $self {
+            Integrator::Rkf45($d) => $body,
+            Integrator::Rkc($d) => $body,
+            Integrator::Ros2($d) => $body,
+        }
+    };
 }
 
 impl Integrator {
-    /// Advance `y` from `t0` to `tout` (see [`Rkf45::integrate`]).
+    /// The integrator `kind` with the driver options `opts` (RKC with its default stages and
+    /// damping).
+    pub fn new(kind: IntegratorKind, opts: StepOptions) -> Self {
+        match kind {
+            IntegratorKind::Rkf45 => Integrator::Rkf45(Adaptive::new(Rkf45::new(), opts)),
+            IntegratorKind::Rkc => {
+                Integrator::Rkc(Adaptive::new(Rkc::new(RkcOptions::default()), opts))
+            }
+            IntegratorKind::Ros2 => Integrator::Ros2(Adaptive::new(Ros2::new(), opts)),
+        }
+    }
+
+    /// Advance `y` from `t0` to `tout` (see [`Adaptive::integrate`]).
     pub fn integrate<S: OdeSystem + ?Sized>(
         &mut self,
         sys: &mut S,
@@ -39,17 +76,404 @@ impl Integrator {
         tol: &[f64],
         stats: &mut StepStats,
     ) -> Result<(), IntegrateError> {
-        match self {
-            Integrator::Rkf45(r) => r.integrate(sys, t0, tout, y, tol, stats),
-            Integrator::Rkc(r) => r.integrate(sys, t0, tout, y, tol, stats),
-            Integrator::Ros2(r) => r.integrate(sys, t0, tout, y, tol, stats),
+        with_driver!(self, d => d.integrate(sys, t0, tout, y, tol, stats))
+    }
+
+    /// The driver's memory between calls (see [`Adaptive::state`]).
+    pub fn state(&self) -> ControllerState {
+        with_driver!(self, d => d.state())
+    }
+
+    /// Restore [`Integrator::state`] (see [`Adaptive::set_state`]).
+    pub fn set_state(&mut self, s: &ControllerState) {
+        with_driver!(self, d => d.set_state(s))
+    }
+}
+
+/// One trial step of an integration method: the stages that turn (t, y) and a step size h into
+/// a candidate state and its error estimate. [`Adaptive`] drives it: per step attempt it calls
+/// [`Stepper::start`] (only when the step starts from a new state), [`Stepper::limit`],
+/// [`Stepper::attempt`], then [`Stepper::accepted`] (after copying [`Stepper::candidate`]) or
+/// [`Stepper::rejected`].
+pub trait Stepper {
+    /// The constants of the step-size controller for this stepper's error estimate.
+    fn law(&self) -> ControlLaw;
+
+    /// Size the work buffers for a system of `n` components.
+    fn resize(&mut self, n: usize);
+
+    /// Called at the start of every [`Adaptive::integrate`] call that takes a step (the system
+    /// may have changed since the last one). Default: nothing.
+    fn begin(&mut self) {}
+
+    /// Evaluate what the stages need at the start (t, y) of a step, e.g. F(t, y); returns the
+    /// number of F evaluations. Not called again after a rejection (t and y are unchanged, so
+    /// it stays valid); called again after every accepted step, since
+    /// [`OdeSystem::accepted`] may change the system.
+    fn start<S: OdeSystem + ?Sized>(&mut self, sys: &S, t: f64, y: &[f64]) -> u64;
+
+    /// The step size to try from (t, y) given the controller's proposal `h` (before the
+    /// driver's look-ahead to `tout`), and the F evaluations it took. Default: `h`, none.
+    fn limit<S: OdeSystem + ?Sized>(
+        &mut self,
+        _sys: &S,
+        _t: f64,
+        _y: &[f64],
+        _tol: &[f64],
+        h: f64,
+    ) -> (f64, u64) {
+        (h, 0)
+    }
+
+    /// Try one step of size `h` from (t, y): leave the candidate in [`Stepper::candidate`]
+    /// and report its error ratio max_j |err_j| / tol_j (see [`error_ratio`]), or `None` if
+    /// no candidate can be formed (the driver then rejects with a non-finite ratio).
+    fn attempt<S: OdeSystem + ?Sized>(
+        &mut self,
+        sys: &S,
+        t: f64,
+        h: f64,
+        y: &[f64],
+        tol: &[f64],
+    ) -> Option<Trial>;
+
+    /// The candidate state of the last [`Stepper::attempt`].
+    fn candidate(&self) -> &[f64];
+
+    /// The last attempt was accepted. Default: nothing.
+    fn accepted(&mut self) {}
+
+    /// The last attempt was rejected. Default: nothing.
+    fn rejected(&mut self) {}
+
+    /// The stepper's own memory between calls that a restart needs to continue bit for bit
+    /// (default: none).
+    fn memory(&self) -> Vec<f64> {
+        Vec::new()
+    }
+
+    /// Restore [`Stepper::memory`].
+    fn restore(&mut self, _memory: &[f64]) {}
+}
+
+/// The outcome of one [`Stepper::attempt`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Trial {
+    /// Error ratio E = max_j |err_j| / tol_j (∞ if anything was not finite).
+    pub e_ratio: f64,
+    /// The component with the largest ratio (or the first non-finite one).
+    pub worst: usize,
+    /// Whether every error and candidate component was finite.
+    pub finite: bool,
+    /// F evaluations the attempt took.
+    pub evals: u64,
+}
+
+/// Options of the [`Adaptive`] driver, whatever the stepper.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepOptions {
+    /// First proposed step size, seconds (default 600).
+    pub h_initial: f64,
+    /// Smallest step size a rejection may reduce the step to, seconds (default 1). A stepper
+    /// whose [`Stepper::limit`] caps the step for stability (RKC) may go below it.
+    pub h_min: f64,
+    /// Maximum number of step attempts (accepted + rejected) per call of
+    /// [`Adaptive::integrate`] (default 20000).
+    pub max_substeps: usize,
+    /// How the next step size follows from the error ratios (default: elementary).
+    pub control: StepControl,
+}
+
+impl Default for StepOptions {
+    fn default() -> Self {
+        Self {
+            h_initial: 600.0,
+            h_min: 1.0,
+            max_substeps: 20000,
+            control: StepControl::Elementary,
         }
     }
 }
 
-/// Validate the arguments every integrator's `integrate` takes: lengths, tolerances, interval
+/// Options of [`Rkf45`] in the driver (the driver's own).
+pub type Rkf45Options = StepOptions;
+/// Options of [`Ros2`] in the driver (the driver's own).
+pub type Ros2Options = StepOptions;
+
+/// Step-size controller of the [`Adaptive`] driver. Every stepper accepts a step only when
+/// every component's error is within its tolerance (E ≤ 1); the controllers differ only in the
+/// next step they propose. The exponents below are for an error estimate of order k (local
+/// error ∝ hᵏ): k = 5 for RKF45, 3 for RKC, 2 for ROS2 (see each stepper's [`ControlLaw`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum StepControl {
+    /// h ← σ E^{−1/k} h, within the stepper's bounds (the classic controller, e.g. Press et
+    /// al.; for RKF45 σ = 0.9 within [0.1, 5]).
+    #[default]
+    Elementary,
+    /// The proportional-integral controller of Gustafsson (1991; Hairer & Wanner II §IV.2):
+    /// after an accepted step h ← 0.9 E^{−0.7/k} E_prev^{0.4/k} h, within [0.2, 5], where
+    /// E_prev is the previous accepted step's ratio. Where stability limits the step, it damps
+    /// the accept–reject cycle of the elementary controller. Rejections act as the elementary.
+    /// For steppers that offer it (RKF45 and ROS2; RKC falls back to the elementary one).
+    Pi,
+}
+
+/// The factor after a rejected step with a non-finite error ratio, or one at or above
+/// [`ControlLaw::shrink_floor_ratio`].
+pub const SHRINK_FLOOR: f64 = 0.1;
+
+/// How a [`ControlLaw`] evaluates E^{−1/k}.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Root {
+    /// σ · E^{−p} with p = 1/k.
+    Pow(f64),
+    /// σ / √E (k = 2).
+    Sqrt,
+}
+
+/// A stepper's constants of the step-size controller: the elementary law
+/// s = σ E^{−1/k} and its bounds, and the PI exponents (see [`StepControl`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ControlLaw {
+    /// Safety factor σ.
+    pub safety: f64,
+    /// How E^{−1/k} is evaluated.
+    pub root: Root,
+    /// Bounds of the factor after an accepted step; E = 0 takes the upper one.
+    pub grow: [f64; 2],
+    /// Lower bound of the factor after a rejected step (the upper one is 1).
+    pub shrink_min: f64,
+    /// Rejections with E at or above this ratio (and non-finite ones) take [`SHRINK_FLOOR`].
+    pub shrink_floor_ratio: f64,
+    /// Gustafsson's exponents [ki, kp] = [0.7/k, 0.4/k] of [`StepControl::Pi`], if offered.
+    pub pi: Option<[f64; 2]>,
+}
+
+impl ControlLaw {
+    /// σ E^{−1/k}.
+    fn scale(&self, e: f64) -> f64 {
+        match self.root {
+            Root::Pow(p) => self.safety * e.powf(-p),
+            Root::Sqrt => self.safety / e.sqrt(),
+        }
+    }
+
+    /// The elementary factor after an accepted step with ratio `e` ≤ 1.
+    pub fn grow(&self, e: f64) -> f64 {
+        let [lo, hi] = self.grow;
+        if e > 0.0 { self.scale(e).clamp(lo, hi) } else { hi }
+    }
+
+    /// The factor after a rejected step with ratio `e` > 1 (∞ if not finite).
+    pub fn shrink(&self, e: f64) -> f64 {
+        if e < self.shrink_floor_ratio {
+            self.scale(e).clamp(self.shrink_min, 1.0)
+        } else {
+            SHRINK_FLOOR
+        }
+    }
+
+    /// The factor after an accepted step with ratio `e` under `control`, where `e_prev` is the
+    /// previous accepted step's.
+    pub fn accept(&self, control: StepControl, e: f64, e_prev: f64) -> f64 {
+        match (control, self.pi) {
+            (StepControl::Pi, Some([ki, kp])) => pi_factor(e, e_prev, ki, kp),
+            _ => self.grow(e),
+        }
+    }
+}
+
+/// The PI controller's factor s of the next step h ← s h after an accepted step with error
+/// ratio `e`, where `e_prev` is the previous accepted step's: s = 0.9 e^{−ki} e_prev^{kp}, within
+/// [0.2, 5]. For an error estimate of order k (local error ∝ h^k) Gustafsson's exponents are
+/// ki = 0.7/k and kp = 0.4/k.
+fn pi_factor(e: f64, e_prev: f64, ki: f64, kp: f64) -> f64 {
+    (0.9 * e.max(1e-10).powf(-ki) * e_prev.powf(kp)).clamp(0.2, 5.0)
+}
+
+/// The memory of an [`Adaptive`] driver between calls, for checkpoints: restoring it into a
+/// fresh driver of the same stepper and options continues the run bit for bit.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ControllerState {
+    /// The proposed next step size, s.
+    pub h: f64,
+    /// The last accepted step's error ratio (for [`StepControl::Pi`]).
+    pub e_prev: f64,
+    /// The stepper's own memory ([`Stepper::memory`]; RKC's dominant spectral direction).
+    pub stepper: Vec<f64>,
+}
+
+/// The adaptive step loop around a [`Stepper`], with per-component absolute tolerances.
+///
+/// The driver keeps the proposed step size and the controller's memory between calls; the
+/// stepper owns the stage buffers, so the loop does not allocate (apart from recording sub-step
+/// sizes in [`StepStats`]).
+#[derive(Debug, Clone)]
+pub struct Adaptive<T> {
+    stepper: T,
+    opts: StepOptions,
+    h: f64,
+    /// Error ratio of the last accepted step (for [`StepControl::Pi`]).
+    e_prev: f64,
+}
+
+impl<T: Stepper> Adaptive<T> {
+    /// A driver of `stepper`; the first proposed step is `opts.h_initial`.
+    pub fn new(stepper: T, opts: StepOptions) -> Self {
+        Self {
+            stepper,
+            opts,
+            h: opts.h_initial,
+            e_prev: 1.0,
+        }
+    }
+
+    /// The options this driver was created with.
+    pub fn options(&self) -> &StepOptions {
+        &self.opts
+    }
+
+    /// The stepper.
+    pub fn stepper(&self) -> &T {
+        &self.stepper
+    }
+
+    /// The stepper, mutably (e.g. for its fixed steps).
+    pub fn stepper_mut(&mut self) -> &mut T {
+        &mut self.stepper
+    }
+
+    /// Current proposed step size.
+    pub fn h(&self) -> f64 {
+        self.h
+    }
+
+    /// Override the current proposed step size (e.g. after a restart).
+    pub fn set_h(&mut self, h: f64) {
+        self.h = h;
+    }
+
+    /// The memory between calls: the proposed step size, the last accepted step's error ratio
+    /// and the stepper's own (for checkpoints).
+    pub fn state(&self) -> ControllerState {
+        ControllerState {
+            h: self.h,
+            e_prev: self.e_prev,
+            stepper: self.stepper.memory(),
+        }
+    }
+
+    /// Restore [`Adaptive::state`].
+    pub fn set_state(&mut self, s: &ControllerState) {
+        self.h = s.h;
+        self.e_prev = s.e_prev;
+        self.stepper.restore(&s.stepper);
+    }
+
+    /// Advance y from t0 to tout, calling `sys.accepted` after each accepted sub-step.
+    /// Accumulates into stats (`rhs_evals` counts every evaluation of F, the stepper's
+    /// auxiliary ones included).
+    ///
+    /// `tol[j]` is the absolute tolerance of component j: a step is accepted iff
+    /// max_j |err_j| / tol_j ≤ 1. The final sub-step ends exactly at `tout`. On error, `y` holds
+    /// the state at the end of the last accepted sub-step.
+    pub fn integrate<S: OdeSystem + ?Sized>(
+        &mut self,
+        sys: &mut S,
+        t0: f64,
+        tout: f64,
+        y: &mut [f64],
+        tol: &[f64],
+        stats: &mut StepStats,
+    ) -> Result<(), IntegrateError> {
+        let n = sys.len();
+        check_inputs(n, y, tol, t0, tout, self.h)?;
+        if t0 == tout {
+            return Ok(());
+        }
+        let st = &mut self.stepper;
+        st.resize(n);
+        st.begin();
+        let law = st.law();
+        let (h_min, max) = (self.opts.h_min, self.opts.max_substeps);
+        let mut t = t0;
+        let mut attempts = 0usize;
+        // The stepper's start-of-step values are valid (reusable after a rejection, since y
+        // and t are unchanged).
+        let mut started = false;
+        let mut rejected_since_accept = false;
+
+        loop {
+            if attempts >= max {
+                return Err(IntegrateError::TooManySubsteps {
+                    t,
+                    tout,
+                    h: self.h,
+                    max,
+                });
+            }
+            attempts += 1;
+
+            if !started {
+                stats.rhs_evals += st.start(sys, t, y);
+                started = true;
+            }
+            let (h_prop, evals) = st.limit(sys, t, y, tol, self.h);
+            stats.rhs_evals += evals;
+            let (h, last) = plan_step(h_prop, tout - t);
+
+            // any non-finite derivative, error or new state forces E = inf
+            let (e_ratio, worst, finite) = match st.attempt(sys, t, h, y, tol) {
+                Some(trial) => {
+                    stats.rhs_evals += trial.evals;
+                    stats.count_limiting(sys.component_class(trial.worst), 1);
+                    (trial.e_ratio, trial.worst, trial.finite)
+                }
+                None => (f64::INFINITY, 0, false),
+            };
+
+            if e_ratio <= 1.0 {
+                // Accept.
+                y.copy_from_slice(st.candidate());
+                let t_start = t;
+                t = if last { tout } else { t + h };
+                stats.accepted += 1;
+                stats.substeps.push(h);
+
+                let mut s = law.accept(self.opts.control, e_ratio, self.e_prev);
+                self.e_prev = e_ratio.max(1e-4);
+                if rejected_since_accept {
+                    s = s.min(1.0);
+                }
+                self.h = s * h;
+                rejected_since_accept = false;
+                // `accepted` may change the system: the next step starts afresh.
+                started = false;
+                st.accepted();
+
+                notify_accepted(sys, t_start, h, y)?;
+                if last {
+                    return Ok(());
+                }
+            } else {
+                // Reject.
+                stats.rejected += 1;
+                rejected_since_accept = true;
+                st.rejected();
+                let h_new = law.shrink(e_ratio) * h;
+                if h_new < h_min {
+                    return Err(underflow(finite, t, h_new, h_min, e_ratio, worst));
+                }
+                self.h = h_new;
+            }
+        }
+    }
+}
+
+/// Validate the arguments of [`Adaptive::integrate`]: lengths, tolerances, interval
 /// and the current step size.
-pub(crate) fn check_inputs(
+fn check_inputs(
     n: usize,
     y: &[f64],
     tol: &[f64],
@@ -82,7 +506,7 @@ pub(crate) fn check_inputs(
 
 /// The next sub-step from a proposed step `h` with `remaining` = tout − t left, looking ahead
 /// so that the last step is not a sliver: `(step, is_last)`.
-pub(crate) fn plan_step(h: f64, remaining: f64) -> (f64, bool) {
+fn plan_step(h: f64, remaining: f64) -> (f64, bool) {
     if h >= remaining {
         (remaining, true)
     } else if 2.0 * h > remaining {
@@ -94,7 +518,7 @@ pub(crate) fn plan_step(h: f64, remaining: f64) -> (f64, bool) {
 
 /// The error ratio E = max_j |err(j)| / tol_j of a step, its worst component, and whether every
 /// error and new state `stage[j]` is finite (if not, E = ∞ and the first bad component).
-pub(crate) fn error_ratio(
+pub fn error_ratio(
     tol: &[f64],
     stage: &[f64],
     err: impl Fn(usize) -> f64,
@@ -115,7 +539,7 @@ pub(crate) fn error_ratio(
 }
 
 /// The failure of a rejected step whose next size `h_new` fell below `h_min`.
-pub(crate) fn underflow(
+fn underflow(
     finite: bool,
     t: f64,
     h_new: f64,
@@ -137,7 +561,7 @@ pub(crate) fn underflow(
 }
 
 /// [`OdeSystem::accepted`] after the step from `t` of size `dt`, its refusal as an error.
-pub(crate) fn notify_accepted<S: OdeSystem + ?Sized>(
+fn notify_accepted<S: OdeSystem + ?Sized>(
     sys: &mut S,
     t: f64,
     dt: f64,
@@ -201,57 +625,7 @@ pub trait OdeSystem {
     }
 }
 
-/// Options of the [`Rkf45`] integrator.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Rkf45Options {
-    /// First proposed step size, seconds (default 600).
-    pub h_initial: f64,
-    /// Smallest step size a rejection may reduce the step to, seconds (default 1).
-    pub h_min: f64,
-    /// Maximum number of step attempts (accepted + rejected) per call of
-    /// [`Rkf45::integrate`] (default 20000).
-    pub max_substeps: usize,
-    /// How the next step size follows from the error ratios (default: elementary).
-    pub control: StepControl,
-}
-
-impl Default for Rkf45Options {
-    fn default() -> Self {
-        Self {
-            h_initial: 600.0,
-            h_min: 1.0,
-            max_substeps: 20000,
-            control: StepControl::Elementary,
-        }
-    }
-}
-
-/// Step-size controller of [`Rkf45`] and [`ros2::Ros2`]. Both accept a step only when every
-/// component's error is within its tolerance (E ≤ 1); they differ only in the next step they
-/// propose. The exponents below are RKF45's (error estimate of order k = 5); ROS2's estimate
-/// is of order k = 2, and each 1/5 becomes 1/2.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum StepControl {
-    /// h ← 0.9 E^{−1/5} h, within [0.1, 5] (the classic controller, e.g. Press et al.).
-    #[default]
-    Elementary,
-    /// The proportional-integral controller of Gustafsson (1991; Hairer & Wanner II §IV.2):
-    /// after an accepted step h ← 0.9 E^{−0.7/5} E_prev^{0.4/5} h, within [0.2, 5], where
-    /// E_prev is the previous accepted step's ratio. Where stability limits the step, it damps
-    /// the accept–reject cycle of the elementary controller. Rejections act as the elementary.
-    Pi,
-}
-
-/// The PI controller's factor s of the next step h ← s h after an accepted step with error
-/// ratio `e`, where `e_prev` is the previous accepted step's: s = 0.9 e^{−ki} e_prev^{kp}, within
-/// [0.2, 5]. For an error estimate of order k (local error ∝ h^k) Gustafsson's exponents are
-/// ki = 0.7/k and kp = 0.4/k.
-pub(crate) fn pi_factor(e: f64, e_prev: f64, ki: f64, kp: f64) -> f64 {
-    (0.9 * e.max(1e-10).powf(-ki) * e_prev.powf(kp)).clamp(0.2, 5.0)
-}
-
-/// Step statistics accumulated over one or more calls of [`Rkf45::integrate`].
+/// Step statistics accumulated over one or more calls of [`Adaptive::integrate`].
 #[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct StepStats {
     /// Number of accepted sub-steps.
@@ -300,7 +674,7 @@ impl StepStats {
     }
 }
 
-/// Failure of [`Rkf45::integrate`].
+/// Failure of [`Adaptive::integrate`].
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum IntegrateError {
     /// The lengths of the state, the tolerances and the system disagree.
@@ -393,742 +767,3 @@ pub enum IntegrateError {
     },
 }
 
-// Fehlberg (1969) tableau.
-const C2: f64 = 1.0 / 4.0;
-const C3: f64 = 3.0 / 8.0;
-const C4: f64 = 12.0 / 13.0;
-const C5: f64 = 1.0;
-const C6: f64 = 1.0 / 2.0;
-
-const A21: f64 = 1.0 / 4.0;
-const A31: f64 = 3.0 / 32.0;
-const A32: f64 = 9.0 / 32.0;
-const A41: f64 = 1932.0 / 2197.0;
-const A42: f64 = -7200.0 / 2197.0;
-const A43: f64 = 7296.0 / 2197.0;
-const A51: f64 = 439.0 / 216.0;
-const A52: f64 = -8.0;
-const A53: f64 = 3680.0 / 513.0;
-const A54: f64 = -845.0 / 4104.0;
-const A61: f64 = -8.0 / 27.0;
-const A62: f64 = 2.0;
-const A63: f64 = -3544.0 / 2565.0;
-const A64: f64 = 1859.0 / 4104.0;
-const A65: f64 = -11.0 / 40.0;
-
-// 5th-order weights (propagated); b5_2 = 0.
-const B5_1: f64 = 16.0 / 135.0;
-const B5_3: f64 = 6656.0 / 12825.0;
-const B5_4: f64 = 28561.0 / 56430.0;
-const B5_5: f64 = -9.0 / 50.0;
-const B5_6: f64 = 2.0 / 55.0;
-
-// Error weights b5 - b4; the second one is 0.
-const E1: f64 = 1.0 / 360.0;
-const E3: f64 = -128.0 / 4275.0;
-const E4: f64 = -2197.0 / 75240.0;
-const E5: f64 = 1.0 / 50.0;
-const E6: f64 = 2.0 / 55.0;
-
-/// Above this error ratio a rejection shrinks h by the fixed factor 0.1 (0.9 E^{-1/5} = 0.1).
-const E_REJECT_FLOOR: f64 = 59049.0;
-/// Below this error ratio an acceptance grows h by the fixed factor 5 (0.9 E^{-1/5} = 5).
-const E_ACCEPT_CEIL: f64 = 1.889568e-4;
-
-/// Adaptive Runge–Kutta–Fehlberg 4(5) integrator with per-component absolute tolerances.
-///
-/// The integrator keeps the current proposed step size between calls and owns the stage
-/// buffers, so the step loop does not allocate (apart from recording sub-step sizes in
-/// [`StepStats`]).
-#[derive(Debug, Clone)]
-pub struct Rkf45 {
-    opts: Rkf45Options,
-    h: f64,
-    k: [Vec<f64>; 6],
-    stage: Vec<f64>,
-    /// Error ratio of the last accepted step (for [`StepControl::Pi`]).
-    e_prev: f64,
-}
-
-impl Rkf45 {
-    /// Create an integrator; the first proposed step is `opts.h_initial`.
-    pub fn new(opts: Rkf45Options) -> Self {
-        Self {
-            opts,
-            h: opts.h_initial,
-            k: Default::default(),
-            stage: Vec::new(),
-            e_prev: 1.0,
-        }
-    }
-
-    /// The controller's memory between calls: the proposed step size and the last accepted
-    /// step's error ratio (for checkpoints).
-    pub fn controller_state(&self) -> [f64; 2] {
-        [self.h, self.e_prev]
-    }
-
-    /// Restore [`Rkf45::controller_state`].
-    pub fn set_controller_state(&mut self, s: [f64; 2]) {
-        [self.h, self.e_prev] = s;
-    }
-
-    /// The options this integrator was created with.
-    pub fn options(&self) -> &Rkf45Options {
-        &self.opts
-    }
-
-    /// Current proposed step size.
-    pub fn h(&self) -> f64 {
-        self.h
-    }
-
-    /// Override the current proposed step size (e.g. after a restart).
-    pub fn set_h(&mut self, h: f64) {
-        self.h = h;
-    }
-
-    fn resize(&mut self, n: usize) {
-        for k in &mut self.k {
-            k.resize(n, 0.0);
-        }
-        self.stage.resize(n, 0.0);
-    }
-
-    /// One RKF45 step of size h from (t, y), assuming `self.k[0]` already holds F(t, y).
-    /// Leaves the 5th-order solution in `self.stage` and `k[1..6]` filled; five evaluations.
-    fn stages<S: OdeSystem + ?Sized>(&mut self, sys: &S, t: f64, h: f64, y: &[f64]) {
-        let [k1, k2, k3, k4, k5, k6] = &mut self.k;
-        let st = &mut self.stage;
-
-        for i in 0..y.len() {
-            st[i] = y[i] + h * A21 * k1[i];
-        }
-        sys.rhs(t + C2 * h, st, k2);
-        for i in 0..y.len() {
-            st[i] = y[i] + h * (A31 * k1[i] + A32 * k2[i]);
-        }
-        sys.rhs(t + C3 * h, st, k3);
-        for i in 0..y.len() {
-            st[i] = y[i] + h * (A41 * k1[i] + A42 * k2[i] + A43 * k3[i]);
-        }
-        sys.rhs(t + C4 * h, st, k4);
-        for i in 0..y.len() {
-            st[i] = y[i] + h * (A51 * k1[i] + A52 * k2[i] + A53 * k3[i] + A54 * k4[i]);
-        }
-        sys.rhs(t + C5 * h, st, k5);
-        for i in 0..y.len() {
-            st[i] =
-                y[i] + h * (A61 * k1[i] + A62 * k2[i] + A63 * k3[i] + A64 * k4[i] + A65 * k5[i]);
-        }
-        sys.rhs(t + C6 * h, st, k6);
-        for i in 0..y.len() {
-            st[i] = y[i]
-                + h * (B5_1 * k1[i] + B5_3 * k3[i] + B5_4 * k4[i] + B5_5 * k5[i] + B5_6 * k6[i]);
-        }
-    }
-
-    /// Local error estimate (b5 − b4 combination) of component i of the last step.
-    #[inline]
-    fn err_component(&self, h: f64, i: usize) -> f64 {
-        let k = &self.k;
-        h * (E1 * k[0][i] + E3 * k[2][i] + E4 * k[3][i] + E5 * k[4][i] + E6 * k[5][i])
-    }
-
-    /// Take one step of size `h` from (t, y) without any error control: `y` is replaced by the
-    /// propagated 5th-order solution and `err` receives the embedded error estimate
-    /// (5th minus 4th order solution). Uses six derivative evaluations. Does not call
-    /// [`OdeSystem::accepted`] and does not change [`Rkf45::h`].
-    ///
-    /// # Panics
-    /// If `sys.len()`, `y.len()` and `err.len()` disagree.
-    pub fn step_fixed<S: OdeSystem + ?Sized>(
-        &mut self,
-        sys: &S,
-        t: f64,
-        h: f64,
-        y: &mut [f64],
-        err: &mut [f64],
-    ) {
-        let n = sys.len();
-        assert!(
-            y.len() == n && err.len() == n,
-            "step_fixed: dimension mismatch"
-        );
-        self.resize(n);
-        sys.rhs(t, y, &mut self.k[0]);
-        self.stages(sys, t, h, y);
-        for (i, e) in err.iter_mut().enumerate() {
-            *e = self.err_component(h, i);
-        }
-        y.copy_from_slice(&self.stage);
-    }
-
-    /// Advance y from t0 to tout, calling sys.accepted after each accepted sub-step.
-    /// Accumulates into stats.
-    ///
-    /// `tol[j]` is the absolute tolerance of component j: a step is accepted iff
-    /// max_j |err_j| / tol_j ≤ 1. The final sub-step ends exactly at `tout`. On error, `y` holds
-    /// the state at the end of the last accepted sub-step.
-    pub fn integrate<S: OdeSystem + ?Sized>(
-        &mut self,
-        sys: &mut S,
-        t0: f64,
-        tout: f64,
-        y: &mut [f64],
-        tol: &[f64],
-        stats: &mut StepStats,
-    ) -> Result<(), IntegrateError> {
-        let n = sys.len();
-        check_inputs(n, y, tol, t0, tout, self.h)?;
-        if t0 == tout {
-            return Ok(());
-        }
-        self.resize(n);
-
-        let h_min = self.opts.h_min;
-        let mut t = t0;
-        let mut attempts = 0usize;
-        // k[0] = F(t, y) is valid (reusable after a rejection, since y and t are unchanged).
-        let mut k1_valid = false;
-        let mut rejected_since_accept = false;
-
-        loop {
-            if attempts >= self.opts.max_substeps {
-                return Err(IntegrateError::TooManySubsteps {
-                    t,
-                    tout,
-                    h: self.h,
-                    max: self.opts.max_substeps,
-                });
-            }
-            attempts += 1;
-
-            let (h, last) = plan_step(self.h, tout - t);
-
-            if !k1_valid {
-                sys.rhs(t, y, &mut self.k[0]);
-                stats.rhs_evals += 1;
-                k1_valid = true;
-            }
-            self.stages(sys, t, h, y);
-            stats.rhs_evals += 5;
-
-            // any non-finite derivative, error or new state forces E = inf
-            let (e_ratio, worst, finite) =
-                error_ratio(tol, &self.stage, |j| self.err_component(h, j));
-            stats.count_limiting(sys.component_class(worst), 1);
-
-            if e_ratio <= 1.0 {
-                // Accept.
-                y.copy_from_slice(&self.stage);
-                let t_start = t;
-                t = if last { tout } else { t + h };
-                stats.accepted += 1;
-                stats.substeps.push(h);
-
-                let mut s = match self.opts.control {
-                    StepControl::Elementary if e_ratio > E_ACCEPT_CEIL => 0.9 * e_ratio.powf(-0.2),
-                    StepControl::Elementary => 5.0,
-                    StepControl::Pi => pi_factor(e_ratio, self.e_prev, 0.14, 0.08),
-                };
-                self.e_prev = e_ratio.max(1e-4);
-                if rejected_since_accept {
-                    s = s.min(1.0);
-                }
-                self.h = s * h;
-                rejected_since_accept = false;
-                k1_valid = false;
-
-                notify_accepted(sys, t_start, h, y)?;
-                if last {
-                    return Ok(());
-                }
-            } else {
-                // Reject.
-                stats.rejected += 1;
-                rejected_since_accept = true;
-                let s = if e_ratio < E_REJECT_FLOOR {
-                    0.9 * e_ratio.powf(-0.2)
-                } else {
-                    0.1
-                };
-                let h_new = s * h;
-                if h_new < h_min {
-                    return Err(underflow(finite, t, h_new, h_min, e_ratio, worst));
-                }
-                self.h = h_new;
-            }
-        }
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::test_systems::*;
-    use super::*;
-
-    /// Logistic y' = y (1 - y); exact y = 1 / (1 + (1/y0 - 1) e^{-t}).
-    struct Logistic;
-    impl OdeSystem for Logistic {
-        fn len(&self) -> usize {
-            1
-        }
-        fn rhs(&self, _t: f64, y: &[f64], d: &mut [f64]) {
-            d[0] = y[0] * (1.0 - y[0]);
-        }
-    }
-    fn logistic_exact(y0: f64, t: f64) -> f64 {
-        1.0 / (1.0 + (1.0 / y0 - 1.0) * (-t).exp())
-    }
-
-    fn order(e_coarse: f64, e_fine: f64) -> f64 {
-        (e_coarse / e_fine).log2()
-    }
-
-    /// The inertial oscillation with positions (class 0) told from velocities (class 1).
-    struct Classed(Inertial);
-    impl OdeSystem for Classed {
-        fn len(&self) -> usize {
-            4
-        }
-        fn rhs(&self, t: f64, y: &[f64], d: &mut [f64]) {
-            self.0.rhs(t, y, d)
-        }
-        fn component_class(&self, j: usize) -> usize {
-            usize::from(j >= 2)
-        }
-    }
-
-    /// Every attempt is counted once, under the class whose tolerance set its error ratio:
-    /// a tight position tolerance puts them all under positions, a tight velocity one under
-    /// velocities.
-    #[test]
-    fn step_limits_are_counted_by_the_class_of_the_limiting_component() {
-        for (tol_x, tol_u, class) in [(1e-3, 1e3, 0), (1e9, 1e-7, 1)] {
-            for mut integ in [
-                Integrator::Rkf45(Rkf45::new(Rkf45Options::default())),
-                Integrator::Ros2(ros2::Ros2::new(ros2::Ros2Options::default())),
-            ] {
-                let mut sys = Classed(Inertial::new());
-                let mut y = [0.0, 0.0, 0.1, 0.0];
-                let mut stats = StepStats::default();
-                integ
-                    .integrate(
-                        &mut sys,
-                        0.0,
-                        86400.0,
-                        &mut y,
-                        &[tol_x, tol_x, tol_u, tol_u],
-                        &mut stats,
-                    )
-                    .unwrap();
-                let attempts = stats.accepted + stats.rejected;
-                assert!(attempts > 10, "{attempts}");
-                let mut want = [0; 2];
-                want[class] = attempts;
-                assert_eq!(stats.limiting, want[..=class].to_vec(), "class {class}");
-                let mut merged = StepStats::default();
-                merged.merge(&stats);
-                merged.merge(&stats);
-                assert_eq!(merged.limiting[class], 2 * attempts);
-            }
-        }
-    }
-
-    #[test]
-    fn tableau_is_consistent() {
-        let rows: [(f64, &[f64]); 5] = [
-            (C2, &[A21]),
-            (C3, &[A31, A32]),
-            (C4, &[A41, A42, A43]),
-            (C5, &[A51, A52, A53, A54]),
-            (C6, &[A61, A62, A63, A64, A65]),
-        ];
-        for (c, a) in rows {
-            assert!((a.iter().sum::<f64>() - c).abs() < 1e-14);
-        }
-        let b5 = B5_1 + B5_3 + B5_4 + B5_5 + B5_6;
-        assert!((b5 - 1.0).abs() < 1e-14);
-        assert!((E1 + E3 + E4 + E5 + E6).abs() < 1e-14);
-        // b4 = b5 - e must match the spec's 4th-order weights.
-        let b4 = [B5_1 - E1, B5_3 - E3, B5_4 - E4, B5_5 - E5, B5_6 - E6];
-        let spec = [25.0 / 216.0, 1408.0 / 2565.0, 2197.0 / 4104.0, -0.2, 0.0];
-        for (x, s) in b4.iter().zip(spec) {
-            assert!((x - s).abs() < 1e-15, "{x} vs {s}");
-        }
-    }
-
-    /// Global error of the propagated solution with fixed steps on [0, T].
-    fn fixed_global_error<S: OdeSystem>(sys: &S, y0: f64, tend: f64, nsteps: usize) -> f64 {
-        let mut rk = Rkf45::new(Rkf45Options::default());
-        let h = tend / nsteps as f64;
-        let mut y = [y0];
-        let mut err = [0.0];
-        for i in 0..nsteps {
-            rk.step_fixed(sys, i as f64 * h, h, &mut y, &mut err);
-        }
-        y[0]
-    }
-
-    #[test]
-    fn fifth_order_global_convergence() {
-        let (y0, tend) = (1.0, 4.0);
-        let exact = forced_exact(y0, tend);
-        let ns = [8usize, 16, 32, 64];
-        let errs: Vec<f64> = ns
-            .iter()
-            .map(|&n| (fixed_global_error(&Forced, y0, tend, n) - exact).abs())
-            .collect();
-        for w in errs.windows(2) {
-            let p = order(w[0], w[1]);
-            eprintln!("forced: err {:.3e} -> {:.3e}, order {p:.3}", w[0], w[1]);
-            assert!((4.6..=5.4).contains(&p), "observed order {p}");
-        }
-
-        // Nonlinear autonomous problem.
-        let (y0, tend) = (0.1, 2.0);
-        let exact = logistic_exact(y0, tend);
-        let ns = [16usize, 32, 64, 128];
-        let errs: Vec<f64> = ns
-            .iter()
-            .map(|&n| (fixed_global_error(&Logistic, y0, tend, n) - exact).abs())
-            .collect();
-        for w in errs.windows(2) {
-            let p = order(w[0], w[1]);
-            eprintln!("logistic: err {:.3e} -> {:.3e}, order {p:.3}", w[0], w[1]);
-            assert!((4.6..=5.4).contains(&p), "observed order {p}");
-        }
-    }
-
-    #[test]
-    fn error_estimate_scales_like_h5() {
-        // One step from t = 0 for a sequence of halved h: the embedded estimate is the local error
-        // of the 4th-order solution, O(h^5); it must also agree with the true local error of the
-        // 4th-order solution to leading order.
-        let mut rk = Rkf45::new(Rkf45Options::default());
-        let y0 = 0.1;
-        let hs = [0.2, 0.1, 0.05, 0.025];
-        let mut ests = Vec::new();
-        for &h in &hs {
-            let mut y = [y0];
-            let mut err = [0.0];
-            rk.step_fixed(&Logistic, 0.0, h, &mut y, &mut err);
-            let y4 = y[0] - err[0];
-            let true_err4 = logistic_exact(y0, h) - y4;
-            let rel = (err[0] - true_err4).abs() / true_err4.abs();
-            eprintln!(
-                "h {h}: estimate {:.3e}, true 4th-order local error {true_err4:.3e}",
-                err[0]
-            );
-            assert!(rel < 0.3, "estimate off by {rel}");
-            ests.push(err[0].abs());
-        }
-        for w in ests.windows(2) {
-            let p = order(w[0], w[1]);
-            eprintln!("estimate order {p:.3}");
-            assert!((4.6..=5.4).contains(&p), "estimate order {p}");
-        }
-    }
-
-    fn run_inertial(tol_x: f64, tol_u: f64, h_initial: f64, nfull: usize) -> (f64, f64, StepStats) {
-        let mut rk = Integrator::Rkf45(Rkf45::new(Rkf45Options {
-            h_initial,
-            ..Default::default()
-        }));
-        run_inertial_with(&mut rk, tol_x, tol_u, nfull)
-    }
-
-    #[test]
-    fn exact_inertial_solution_is_right() {
-        // Sanity check of the test's own exact solution against a very tight integration.
-        let sys = Inertial::new();
-        let s = sys.exact([0.0, 0.0, 0.1, 0.0], 2.0 * std::f64::consts::PI / sys.f);
-        // After one inertial period the velocity is back to u0 * e^{-kT}.
-        let decay = (-sys.k * 2.0 * std::f64::consts::PI / sys.f).exp();
-        assert!((s[2] - 0.1 * decay).abs() < 1e-12 && s[3].abs() < 1e-12);
-        let (ex, eu, _) = run_inertial(1e-6, 1e-12, 600.0, 12);
-        assert!(ex < 1e-4 && eu < 1e-10, "{ex} {eu}");
-    }
-
-    #[test]
-    fn tolerance_controls_error() {
-        let (tx, tu) = (25.0, 1e-4);
-        let (ex, eu, st) = run_inertial(tx, tu, 600.0, 12);
-        let (mn, md, mx) = st.min_median_max().unwrap();
-        eprintln!(
-            "loose: x err {ex:.3e} m (tol {tx}), u err {eu:.3e} m/s (tol {tu}); \
-             acc {} rej {} evals {}; h min/med/max {mn:.0}/{md:.0}/{mx:.0}",
-            st.accepted, st.rejected, st.rhs_evals
-        );
-        // Final global error after 12 full steps within 10x the per-step tolerance.
-        assert!(ex <= 10.0 * tx && eu <= 10.0 * tu);
-
-        let (ex2, eu2, st2) = run_inertial(tx * 1e-3, tu * 1e-3, 600.0, 12);
-        eprintln!(
-            "tight: x err {ex2:.3e} m, u err {eu2:.3e} m/s; acc {} rej {}",
-            st2.accepted, st2.rejected
-        );
-        assert!(ex2 <= 10.0 * tx * 1e-3 && eu2 <= 10.0 * tu * 1e-3);
-        assert!(ex2 < ex && eu2 < eu, "tightening tol must reduce the error");
-        assert!(st2.accepted > st.accepted);
-    }
-
-    /// The PI controller meets the same tolerances on the inertial oscillation, and on a stiff
-    /// relaxation (where stability, not accuracy, bounds the step) it rejects fewer steps than
-    /// the elementary controller's accept–reject cycle.
-    #[test]
-    fn pi_control_meets_the_tolerances_and_damps_rejections_when_stiff() {
-        let mut rk = Integrator::Rkf45(Rkf45::new(Rkf45Options {
-            control: StepControl::Pi,
-            ..Default::default()
-        }));
-        let (ex, eu, _) = run_inertial_with(&mut rk, 25.0, 1e-4, 12);
-        assert!(ex <= 250.0 && eu <= 1e-3, "{ex} {eu}");
-        // y' = −λ (y − cos ωt): the solution follows cos ωt smoothly, so accuracy would
-        // allow long steps, and only stability (h λ ≲ 3) bounds them
-        struct Relax;
-        impl OdeSystem for Relax {
-            fn len(&self) -> usize {
-                1
-            }
-            fn rhs(&self, t: f64, y: &[f64], d: &mut [f64]) {
-                d[0] = -0.01 * (y[0] - (1e-5 * t).cos());
-            }
-        }
-        let stiff = |control| {
-            let mut rk = Rkf45::new(Rkf45Options {
-                control,
-                h_initial: 1.0,
-                ..Default::default()
-            });
-            let (mut y, mut st) = ([1.0], StepStats::default());
-            rk.integrate(&mut Relax, 0.0, 2e5, &mut y, &[1e-6], &mut st)
-                .unwrap();
-            // the quasi-steady solution y ≈ cos ωt + (ω/λ) sin ωt
-            let want = (2.0f64).cos() + 1e-3 * (2.0f64).sin();
-            assert!(
-                (y[0] - want).abs() < 1e-5,
-                "{control:?}: {} vs {want}",
-                y[0]
-            );
-            st
-        };
-        let (el, pi) = (stiff(StepControl::Elementary), stiff(StepControl::Pi));
-        eprintln!(
-            "stiff decay: elementary {} accepted {} rejected, PI {} accepted {} rejected",
-            el.accepted, el.rejected, pi.accepted, pi.rejected
-        );
-        assert!(pi.rejected * 2 < el.rejected, "{el:?} {pi:?}");
-    }
-
-    #[test]
-    fn huge_initial_step_is_rejected_and_recovers() {
-        let (tx, tu) = (1.0, 1e-5);
-        let (ex, eu, st) = run_inertial(tx, tu, 1e5, 1);
-        eprintln!(
-            "h0=1e5: rejected {}, accepted {}, errs {ex:.3e} {eu:.3e}",
-            st.rejected, st.accepted
-        );
-        assert!(st.rejected > 0);
-        assert!(ex <= 10.0 * tx && eu <= 10.0 * tu);
-
-        // Fast decay from a 600 s first step.
-        let mut rk = Rkf45::new(Rkf45Options {
-            h_min: 1e-6,
-            ..Default::default()
-        });
-        let mut stats = StepStats::default();
-        let mut y = [1.0];
-        rk.integrate(&mut Decay(50.0), 0.0, 0.2, &mut y, &[1e-9], &mut stats)
-            .unwrap();
-        let exact = (-10.0f64).exp();
-        eprintln!(
-            "decay: rejected {}, accepted {}, err {:.3e}",
-            stats.rejected,
-            stats.accepted,
-            (y[0] - exact).abs()
-        );
-        assert!(stats.rejected > 0);
-        assert!((y[0] - exact).abs() < 1e-8);
-        assert_eq!(
-            stats.rhs_evals,
-            6 * stats.accepted + 5 * stats.rejected,
-            "k1 is reused after a rejection"
-        );
-    }
-
-    #[test]
-    fn h_min_guard() {
-        let mut rk = Rkf45::new(Rkf45Options {
-            h_min: 1.0,
-            ..Default::default()
-        });
-        let mut stats = StepStats::default();
-        let mut y = [1.0];
-        let r = rk.integrate(&mut Decay(1e6), 0.0, 3600.0, &mut y, &[1e-6], &mut stats);
-        let e = r.unwrap_err();
-        eprintln!("{e}");
-        assert!(
-            matches!(e, IntegrateError::StepSizeUnderflow { t, h, h_min, .. }
-                if t == 0.0 && h < 1.0 && h_min == 1.0),
-            "{e:?}"
-        );
-        assert_eq!(y, [1.0], "state untouched when no step was accepted");
-    }
-
-    #[test]
-    fn max_substeps_guard() {
-        let mut rk = Rkf45::new(Rkf45Options {
-            h_initial: 1.0,
-            h_min: 1e-3,
-            max_substeps: 5,
-            ..Default::default()
-        });
-        let mut stats = StepStats::default();
-        let mut y = [1.0];
-        let r = rk.integrate(&mut Decay(1.0), 0.0, 100.0, &mut y, &[1e-12], &mut stats);
-        let e = r.unwrap_err();
-        eprintln!("{e}");
-        assert!(
-            matches!(e, IntegrateError::TooManySubsteps { max: 5, t, tout, .. }
-                if t > 0.0 && t < 100.0 && tout == 100.0),
-            "{e:?}"
-        );
-        assert_eq!(stats.accepted + stats.rejected, 5);
-    }
-
-    #[test]
-    fn non_finite_guard() {
-        let mut rk = Rkf45::new(Rkf45Options::default());
-        let mut stats = StepStats::default();
-        let mut y = [1.0];
-        let e = rk
-            .integrate(&mut Blowup, 0.0, 3600.0, &mut y, &[1e-6], &mut stats)
-            .unwrap_err();
-        eprintln!("{e}");
-        assert!(matches!(e, IntegrateError::NonFinite { .. }), "{e:?}");
-        assert!(y[0].is_finite());
-
-        // A transient NaN region far from t is survived by shrinking h.
-        let mut rk = Rkf45::new(Rkf45Options::default());
-        let mut y = [0.0];
-        rk.integrate(&mut Spike, 0.0, 100.0, &mut y, &[1e-6], &mut stats)
-            .unwrap();
-        assert!((y[0] - 100.0).abs() < 1e-9);
-    }
-
-    #[test]
-    fn callback_error_aborts() {
-        let mut rk = Rkf45::new(Rkf45Options {
-            h_initial: 10.0,
-            ..Default::default()
-        });
-        let mut stats = StepStats::default();
-        let e = rk
-            .integrate(&mut Stop(0), 0.0, 1e4, &mut [0.0], &[1.0], &mut stats)
-            .unwrap_err();
-        assert!(
-            matches!(&e, IntegrateError::Callback { message, .. } if message.contains("domain"))
-        );
-    }
-
-    #[test]
-    fn input_validation() {
-        let mut rk = Rkf45::new(Rkf45Options::default());
-        let mut st = StepStats::default();
-        let e = rk.integrate(&mut Decay(1.0), 0.0, 1.0, &mut [1.0, 2.0], &[1.0], &mut st);
-        assert!(matches!(e, Err(IntegrateError::DimensionMismatch { .. })));
-        let e = rk.integrate(&mut Decay(1.0), 0.0, 1.0, &mut [1.0], &[0.0], &mut st);
-        assert!(matches!(
-            e,
-            Err(IntegrateError::InvalidTolerance { index: 0, .. })
-        ));
-        let e = rk.integrate(&mut Decay(1.0), 1.0, 0.0, &mut [1.0], &[1.0], &mut st);
-        assert!(matches!(e, Err(IntegrateError::InvalidInterval { .. })));
-        let mut y = [1.0];
-        rk.integrate(&mut Decay(1.0), 5.0, 5.0, &mut y, &[1.0], &mut st)
-            .unwrap();
-        assert_eq!((y, st.rhs_evals), ([1.0], 0));
-    }
-
-    #[test]
-    fn hits_tout_exactly_without_slivers() {
-        let mut sys = Inertial::new();
-        let s0 = [0.0, 0.0, 0.1, 0.0];
-        let mut y = s0;
-        let tol = [25.0, 25.0, 1e-4, 1e-4];
-        let mut rk = Rkf45::new(Rkf45Options::default());
-        let mut total = StepStats::default();
-        // Awkward output interval (not a multiple of anything), several calls.
-        let full = 1000.3;
-        let mut t0 = 0.0;
-        for i in 1..=40 {
-            let tout = i as f64 * full;
-            let mut stats = StepStats::default();
-            sys.log.clear();
-            rk.integrate(&mut sys, t0, tout, &mut y, &tol, &mut stats)
-                .unwrap();
-            let remaining = tout - t0;
-            // Steps are contiguous, start at t0 and end at tout.
-            assert_eq!(sys.log[0].0, t0);
-            for w in sys.log.windows(2) {
-                assert_eq!(w[1].0, w[0].0 + w[0].1);
-            }
-            let &(tl, dtl) = sys.log.last().unwrap();
-            assert!(((tl + dtl) - tout).abs() <= 4.0 * f64::EPSILON * tout);
-            let (mn, _, mx) = stats.min_median_max().unwrap();
-            assert!(mn >= 1e-6 * remaining, "sliver step {mn}");
-            assert!(mn >= 0.2 * mx, "call {i}: steps {:?}", stats.substeps);
-            total.merge(&stats);
-            t0 = tout;
-        }
-        let ex = sys.exact(s0, t0);
-        assert!((y[0] - ex[0]).abs() <= 10.0 * tol[0]);
-        assert!((y[2] - ex[2]).abs() <= 10.0 * tol[2]);
-        let (mn, md, mx) = total.min_median_max().unwrap();
-        eprintln!(
-            "tout test: {} accepted, {} rejected, h min/med/max {mn:.1}/{md:.1}/{mx:.1}",
-            total.accepted, total.rejected
-        );
-        assert_eq!(total.accepted as usize, total.substeps.len());
-
-        // A long interval with tiny steps: the last two steps are balanced by the look-ahead.
-        let mut rk = Rkf45::new(Rkf45Options {
-            h_initial: 0.3,
-            h_min: 1e-6,
-            ..Default::default()
-        });
-        let mut stats = StepStats::default();
-        let mut y = [1.0];
-        rk.integrate(&mut Forced, 0.0, 7.0, &mut y, &[1e-10], &mut stats)
-            .unwrap();
-        let n = stats.substeps.len();
-        let (last, prev) = (stats.substeps[n - 1], stats.substeps[n - 2]);
-        assert!(last >= 0.3 * prev, "last {last} prev {prev}");
-        let sum: f64 = stats.substeps.iter().sum();
-        assert!((sum - 7.0).abs() < 1e-12);
-        assert!((y[0] - forced_exact(1.0, 7.0)).abs() < 1e-8);
-    }
-
-    #[test]
-    fn buffers_follow_system_size() {
-        let mut rk = Rkf45::new(Rkf45Options::default());
-        let mut st = StepStats::default();
-        for (i, n) in [3usize, 7, 2, 0, 5].into_iter().enumerate() {
-            let mut y = vec![1.0; n];
-            let tol = vec![1e-8; n];
-            let t0 = i as f64 * 3600.0;
-            rk.integrate(&mut Many(n), t0, t0 + 3600.0, &mut y, &tol, &mut st)
-                .unwrap();
-            for v in &y {
-                assert!((v - (-0.36f64).exp()).abs() < 1e-7);
-            }
-        }
-        let mut other = StepStats::default();
-        other.merge(&st);
-        other.merge(&st);
-        assert_eq!(other.accepted, 2 * st.accepted);
-        assert_eq!(other.substeps.len(), 2 * st.substeps.len());
-    }
-}

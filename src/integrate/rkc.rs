@@ -1,13 +1,15 @@
-//! Second-order Runge–Kutta–Chebyshev (RKC2) integrator for stiff, near-parabolic cell systems.
+//! Second-order Runge–Kutta–Chebyshev (RKC2) stepper for stiff, near-parabolic cell systems.
 //!
-//! This module owns the damped Chebyshev integrator [`Rkc`] (Sommeijer, Shampine & Verwer 1997,
+//! This file holds the damped Chebyshev stepper [`Rkc`] (Sommeijer, Shampine & Verwer 1997,
 //! "RKC: an explicit solver for parabolic PDEs", J. Comput. Appl. Math. 88; Verwer, Sommeijer &
 //! Hundsdorfer 2004). It is an explicit alternative to [`super::Rkf45`] for systems whose Jacobian
 //! has large, nearly real negative eigenvalues (the viscous-plastic rheology acts as a nonlinear
 //! diffusion of momentum). An s-stage step is stable for h·ρ ≤ β(s) ≈ 0.653 (s² − 1), where ρ is
 //! the spectral radius of the Jacobian, so the cost per unit time grows like √ρ instead of ρ.
 //!
-//! Each step
+//! It holds the Chebyshev recursion, the spectral-radius estimate, the stage-count choice and
+//! the stability cap on the step, and RKC's constants of the step-size controller; the adaptive
+//! loop is [`super::Adaptive`]. Each step
 //! * estimates ρ by a nonlinear power iteration on F in the tolerance-weighted norm (warm-started
 //!   from the previous dominant vector; redone at the start of every call, every
 //!   [`RHO_REFRESH_STEPS`] accepted steps and after every rejection),
@@ -15,15 +17,12 @@
 //!   `max_stages` stages are not enough),
 //! * advances with the three-term Chebyshev recursion, and
 //! * tests the RKC2 local error estimate (1/15)[12 (yₙ − yₙ₊₁) + 6 h (Fₙ + Fₙ₊₁)] against
-//!   per-component *absolute* tolerances.
+//!   per-component *absolute* tolerances (an estimate of order k = 3).
 //!
-//! The calling contract (exact arrival at `tout`, `accepted` callback, [`StepStats`],
-//! [`IntegrateError`] guards) is the same as that of [`super::Rkf45::integrate`].
+//! The spectral direction of the last estimate warm-starts the next one, across calls too: it
+//! is the stepper's [`Stepper::memory`], so a checkpoint saves it.
 
-use super::{
-    IntegrateError, OdeSystem, StepStats, check_inputs, error_ratio, notify_accepted, plan_step,
-    underflow,
-};
+use super::{ControlLaw, OdeSystem, Root, Stepper, Trial, error_ratio};
 
 /// Safety factor applied to the spectral-radius estimate when choosing stages.
 const RHO_SAFETY: f64 = 1.2;
@@ -33,23 +32,22 @@ pub const RHO_REFRESH_STEPS: usize = 25;
 const RHO_MAX_ITER: usize = 20;
 /// Relative change of the estimate below which the power iteration stops.
 const RHO_REL_TOL: f64 = 0.01;
-/// Largest and smallest step-size change factors of the controller.
-const FAC_MAX: f64 = 10.0;
-const FAC_MIN: f64 = 0.1;
-/// Safety factor of the step-size controller.
-const FAC_SAFETY: f64 = 0.8;
 
-/// Options of the [`Rkc`] integrator.
+/// RKC's step-size law for its order-3 estimate: h ← 0.8 E^{−1/3} h within [0.1, 10] after an
+/// accepted step and within [0.1, 1] after a rejected one; no PI controller.
+pub const RKC_LAW: ControlLaw = ControlLaw {
+    safety: 0.8,
+    root: Root::Pow(1.0 / 3.0),
+    grow: [0.1, 10.0],
+    shrink_min: 0.1,
+    shrink_floor_ratio: f64::INFINITY,
+    pi: None,
+};
+
+/// Options of the [`Rkc`] stepper (the driver's are [`super::StepOptions`]; its `h_min` does not
+/// bound steps limited by stability, when more than `max_stages` stages would be needed).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RkcOptions {
-    /// First proposed step size, seconds (default 600).
-    pub h_initial: f64,
-    /// Smallest step size a rejection may reduce the step to, seconds (default 1). Steps limited
-    /// by stability (more than `max_stages` stages needed) may be shorter.
-    pub h_min: f64,
-    /// Maximum number of step attempts (accepted + rejected) per call of [`Rkc::integrate`]
-    /// (default 20000).
-    pub max_substeps: usize,
     /// Maximum number of stages per step (default 200); values below 2 act as 2.
     pub max_stages: usize,
     /// Damping parameter ε of the shifted Chebyshev polynomial, w₀ = 1 + ε/s² (default 2/13).
@@ -59,9 +57,6 @@ pub struct RkcOptions {
 impl Default for RkcOptions {
     fn default() -> Self {
         Self {
-            h_initial: 600.0,
-            h_min: 1.0,
-            max_substeps: 20000,
             max_stages: 200,
             damping: 2.0 / 13.0,
         }
@@ -127,16 +122,21 @@ fn pseudo_random(i: usize) -> f64 {
     (z >> 11) as f64 / (1u64 << 52) as f64 - 1.0
 }
 
-/// Adaptive damped second-order Runge–Kutta–Chebyshev integrator with per-component absolute
-/// tolerances.
+/// The damped second-order Runge–Kutta–Chebyshev stepper.
 ///
-/// Keeps the current proposed step size, the spectral-radius estimate and its dominant vector
-/// (for warm restarts) between calls, and owns all work buffers, so the step loop does not
-/// allocate (apart from recording sub-step sizes in [`StepStats`]).
+/// Keeps the spectral-radius estimate and its dominant vector (for warm restarts) between
+/// calls, and owns all work buffers, so a step does not allocate.
 #[derive(Debug, Clone)]
 pub struct Rkc {
     opts: RkcOptions,
-    h: f64,
+    /// `max_stages`, at least 2.
+    max_stages: usize,
+    /// β(max_stages): the largest h ρ a step can take.
+    beta_max: f64,
+    /// Whether the next step re-estimates ρ first.
+    need_rho: bool,
+    /// Accepted steps since the last estimate.
+    steps_since_rho: usize,
     /// Last raw spectral-radius estimate, 1/s (NaN before the first estimate).
     rho: f64,
     /// Dominant direction of the last estimate, tolerance-weighted, unit 2-norm.
@@ -156,11 +156,15 @@ pub struct Rkc {
 }
 
 impl Rkc {
-    /// Create an integrator; the first proposed step is `opts.h_initial`.
+    /// A stepper with empty buffers.
     pub fn new(opts: RkcOptions) -> Self {
+        let max_stages = opts.max_stages.max(2);
         Self {
             opts,
-            h: opts.h_initial,
+            max_stages,
+            beta_max: stability_bound(max_stages, opts.damping),
+            need_rho: true,
+            steps_since_rho: 0,
             rho: f64::NAN,
             v: Vec::new(),
             v_valid: false,
@@ -173,19 +177,9 @@ impl Rkc {
         }
     }
 
-    /// The options this integrator was created with.
+    /// The options this stepper was created with.
     pub fn options(&self) -> &RkcOptions {
         &self.opts
-    }
-
-    /// Current proposed step size.
-    pub fn h(&self) -> f64 {
-        self.h
-    }
-
-    /// Override the current proposed step size (e.g. after a restart).
-    pub fn set_h(&mut self, h: f64) {
-        self.h = h;
     }
 
     /// Last spectral radius estimate (1/s), for diagnostics; NaN before the first estimate.
@@ -197,23 +191,6 @@ impl Rkc {
     /// Number of stages of the last step attempt (0 before the first step).
     pub fn last_stages(&self) -> usize {
         self.last_stages
-    }
-
-    fn resize(&mut self, n: usize) {
-        if self.v.len() != n {
-            self.v.clear();
-            self.v.resize(n, 0.0);
-            self.v_valid = false;
-        }
-        for b in [
-            &mut self.f0,
-            &mut self.fj,
-            &mut self.ym2,
-            &mut self.ym1,
-            &mut self.yj,
-        ] {
-            b.resize(n, 0.0);
-        }
     }
 
     /// One s-stage RKC2 step of size h from (t, y), assuming `self.f0` holds F(t, y). Leaves the
@@ -366,8 +343,7 @@ impl Rkc {
 
     /// Take one s-stage RKC2 step of size `h` from (t, y) without any error control; `y` is
     /// replaced by the new solution. Uses s derivative evaluations. Does not call
-    /// [`OdeSystem::accepted`], does not estimate the spectral radius and does not change
-    /// [`Rkc::h`].
+    /// [`OdeSystem::accepted`] and does not estimate the spectral radius.
     ///
     /// # Panics
     /// If `s < 2` or `sys.len() != y.len()`.
@@ -388,145 +364,124 @@ impl Rkc {
         self.last_stages = s;
         y.copy_from_slice(&self.ym1);
     }
+}
 
-    /// Advance y from t0 to tout, calling `sys.accepted` after each accepted sub-step.
-    /// Accumulates into stats (`rhs_evals` includes the evaluations of the spectral-radius
-    /// estimation).
-    ///
-    /// `tol[j]` is the absolute tolerance of component j: a step is accepted iff
-    /// max_j |est_j| / tol_j ≤ 1. The final sub-step ends exactly at `tout`. On error, `y` holds
-    /// the state at the end of the last accepted sub-step.
-    pub fn integrate<S: OdeSystem + ?Sized>(
-        &mut self,
-        sys: &mut S,
-        t0: f64,
-        tout: f64,
-        y: &mut [f64],
-        tol: &[f64],
-        stats: &mut StepStats,
-    ) -> Result<(), IntegrateError> {
-        let n = sys.len();
-        check_inputs(n, y, tol, t0, tout, self.h)?;
-        if t0 == tout {
-            return Ok(());
+impl Stepper for Rkc {
+    fn law(&self) -> ControlLaw {
+        RKC_LAW
+    }
+
+    fn resize(&mut self, n: usize) {
+        if self.v.len() != n {
+            self.v.clear();
+            self.v.resize(n, 0.0);
+            self.v_valid = false;
         }
-        self.resize(n);
-        let max_stages = self.opts.max_stages.max(2);
-        let damping = self.opts.damping;
-        let beta_max = stability_bound(max_stages, damping);
+        for b in [
+            &mut self.f0,
+            &mut self.fj,
+            &mut self.ym2,
+            &mut self.ym1,
+            &mut self.yj,
+        ] {
+            b.resize(n, 0.0);
+        }
+    }
 
-        let h_min = self.opts.h_min;
-        let mut t = t0;
-        let mut attempts = 0usize;
-        // f0 = F(t, y) is valid (reusable after a rejection, since y and t are unchanged).
-        let mut f0_valid = false;
-        let mut rejected_since_accept = false;
+    fn begin(&mut self) {
         // The system may have changed since the last call: always re-estimate first.
-        let mut need_rho = true;
-        let mut steps_since_rho = 0usize;
+        self.need_rho = true;
+    }
 
-        loop {
-            if attempts >= self.opts.max_substeps {
-                return Err(IntegrateError::TooManySubsteps {
-                    t,
-                    tout,
-                    h: self.h,
-                    max: self.opts.max_substeps,
-                });
-            }
-            attempts += 1;
+    fn start<S: OdeSystem + ?Sized>(&mut self, sys: &S, t: f64, y: &[f64]) -> u64 {
+        sys.rhs(t, y, &mut self.f0);
+        1
+    }
 
-            if !f0_valid {
-                sys.rhs(t, y, &mut self.f0);
-                stats.rhs_evals += 1;
-                f0_valid = true;
-            }
-            if need_rho {
-                stats.rhs_evals += self.estimate_rho(sys, t, y, tol);
-                need_rho = false;
-                steps_since_rho = 0;
-            }
-            let rho_b = RHO_SAFETY * self.rho;
-
-            // Stability cap, then look-ahead so the last step is not a sliver.
-            let h_prop = if rho_b * self.h > beta_max {
-                beta_max / rho_b
-            } else {
-                self.h
-            };
-            let (h, last) = plan_step(h_prop, tout - t);
-
-            // Error ratio; any non-finite derivative, estimate or new state forces E = inf.
-            let mut e_ratio = f64::INFINITY;
-            let mut worst = 0;
-            let mut finite = false;
-            if rho_b.is_finite() {
-                // h was capped for stability, so None only happens through rounding at the cap.
-                let s = stages_for(h * rho_b, max_stages, damping).unwrap_or(max_stages);
-                self.stages(sys, t, h, s, y);
-                self.last_stages = s;
-                sys.rhs(t + h, &self.ym1, &mut self.fj);
-                stats.rhs_evals += s as u64;
-
-                (e_ratio, worst, finite) = error_ratio(tol, &self.ym1, |j| {
-                    (12.0 * (y[j] - self.ym1[j]) + 6.0 * h * (self.f0[j] + self.fj[j])) / 15.0
-                });
-                stats.count_limiting(sys.component_class(worst), 1);
-            }
-
-            if e_ratio <= 1.0 {
-                // Accept.
-                y.copy_from_slice(&self.ym1);
-                let t_start = t;
-                t = if last { tout } else { t + h };
-                stats.accepted += 1;
-                stats.substeps.push(h);
-
-                let mut fac = if e_ratio > 0.0 {
-                    (FAC_SAFETY * e_ratio.powf(-1.0 / 3.0)).clamp(FAC_MIN, FAC_MAX)
-                } else {
-                    FAC_MAX
-                };
-                if rejected_since_accept {
-                    fac = fac.min(1.0);
-                }
-                self.h = fac * h;
-                rejected_since_accept = false;
-                // `accepted` may change the system, so F(t, y) is recomputed before the next step.
-                f0_valid = false;
-                steps_since_rho += 1;
-                if steps_since_rho >= RHO_REFRESH_STEPS {
-                    need_rho = true;
-                }
-
-                notify_accepted(sys, t_start, h, y)?;
-                if last {
-                    return Ok(());
-                }
-            } else {
-                // Reject.
-                stats.rejected += 1;
-                rejected_since_accept = true;
-                need_rho = true;
-                let fac = if finite {
-                    (FAC_SAFETY * e_ratio.powf(-1.0 / 3.0)).clamp(FAC_MIN, 1.0)
-                } else {
-                    FAC_MIN
-                };
-                let h_new = fac * h;
-                if h_new < h_min {
-                    return Err(underflow(finite, t, h_new, h_min, e_ratio, worst));
-                }
-                self.h = h_new;
-            }
+    /// Re-estimate ρ when due, then cap h at the stability bound of `max_stages` stages.
+    fn limit<S: OdeSystem + ?Sized>(
+        &mut self,
+        sys: &S,
+        t: f64,
+        y: &[f64],
+        tol: &[f64],
+        h: f64,
+    ) -> (f64, u64) {
+        let mut evals = 0;
+        if self.need_rho {
+            evals = self.estimate_rho(sys, t, y, tol);
+            self.need_rho = false;
+            self.steps_since_rho = 0;
         }
+        let rho_b = RHO_SAFETY * self.rho;
+        let h = if rho_b * h > self.beta_max {
+            self.beta_max / rho_b
+        } else {
+            h
+        };
+        (h, evals)
+    }
+
+    /// `None` when the spectral radius is not finite.
+    fn attempt<S: OdeSystem + ?Sized>(
+        &mut self,
+        sys: &S,
+        t: f64,
+        h: f64,
+        y: &[f64],
+        tol: &[f64],
+    ) -> Option<Trial> {
+        let rho_b = RHO_SAFETY * self.rho;
+        if !rho_b.is_finite() {
+            return None;
+        }
+        // h was capped for stability, so None only happens through rounding at the cap.
+        let s = stages_for(h * rho_b, self.max_stages, self.opts.damping).unwrap_or(self.max_stages);
+        self.stages(sys, t, h, s, y);
+        self.last_stages = s;
+        sys.rhs(t + h, &self.ym1, &mut self.fj);
+        let (e_ratio, worst, finite) = error_ratio(tol, &self.ym1, |j| {
+            (12.0 * (y[j] - self.ym1[j]) + 6.0 * h * (self.f0[j] + self.fj[j])) / 15.0
+        });
+        Some(Trial {
+            e_ratio,
+            worst,
+            finite,
+            evals: s as u64,
+        })
+    }
+
+    fn candidate(&self) -> &[f64] {
+        &self.ym1
+    }
+
+    fn accepted(&mut self) {
+        self.steps_since_rho += 1;
+        if self.steps_since_rho >= RHO_REFRESH_STEPS {
+            self.need_rho = true;
+        }
+    }
+
+    fn rejected(&mut self) {
+        self.need_rho = true;
+    }
+
+    /// The dominant direction of the last estimate (empty if it is not usable).
+    fn memory(&self) -> Vec<f64> {
+        if self.v_valid { self.v.clone() } else { Vec::new() }
+    }
+
+    fn restore(&mut self, memory: &[f64]) {
+        self.v.clear();
+        self.v.extend_from_slice(memory);
+        self.v_valid = !memory.is_empty();
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::super::test_systems::*;
-    use super::super::{Rkf45, Rkf45Options};
+    use super::super::{Adaptive, Rkf45, StepOptions, StepStats};
     use super::*;
     use std::cell::Cell;
     use std::f64::consts::PI;
@@ -580,10 +535,6 @@ mod tests {
                 d[i] = c * (l - 2.0 * u[i] + r);
             }
         }
-    }
-
-    fn order(e_coarse: f64, e_fine: f64) -> f64 {
-        (e_coarse / e_fine).log2()
     }
 
     #[test]
@@ -732,11 +683,14 @@ mod tests {
 
         let mut sys = Heat::new(HEAT_N, HEAT_NU);
         let mut u = u0.clone();
-        let mut rk = Rkc::new(RkcOptions {
-            h_initial: 1e-4,
-            h_min: 1e-12,
-            ..Default::default()
-        });
+        let mut rk = Adaptive::new(
+            Rkc::new(RkcOptions::default()),
+            StepOptions {
+                h_initial: 1e-4,
+                h_min: 1e-12,
+                ..Default::default()
+            },
+        );
         let mut st = StepStats::default();
         let t_rkc = Instant::now();
         rk.integrate(&mut sys, 0.0, HEAT_T, &mut u, &tol, &mut st)
@@ -756,8 +710,8 @@ mod tests {
             st.accepted,
             st.rejected,
             st.rhs_evals,
-            rk.last_stages(),
-            rk.spectral_radius()
+            rk.stepper().last_stages(),
+            rk.stepper().spectral_radius()
         );
         assert_eq!(st.rhs_evals, sys.evals.get(), "every evaluation is counted");
         assert!(err <= 10.0 * HEAT_TOL, "heat error {err}");
@@ -768,18 +722,21 @@ mod tests {
         eprintln!("mode-1 amplitude {amp1:.8} vs exact {amp1_exact:.8}");
         assert!((amp1 - amp1_exact).abs() < 10.0 * HEAT_TOL);
         // Spectral radius of the heat operator within 10 %.
-        let rel = (rk.spectral_radius() - rho_exact).abs() / rho_exact;
+        let rel = (rk.stepper().spectral_radius() - rho_exact).abs() / rho_exact;
         assert!(rel < 0.1, "rho estimate off by {rel}");
 
         // RKF45 with the same tolerances.
         let mut sys45 = Heat::new(HEAT_N, HEAT_NU);
         let mut u45 = u0.clone();
-        let mut rk45 = Rkf45::new(Rkf45Options {
-            h_initial: 1e-4,
-            h_min: 1e-12,
-            max_substeps: 1_000_000,
-            ..Default::default()
-        });
+        let mut rk45 = Adaptive::new(
+            Rkf45::new(),
+            StepOptions {
+                h_initial: 1e-4,
+                h_min: 1e-12,
+                max_substeps: 1_000_000,
+                ..Default::default()
+            },
+        );
         let mut st45 = StepStats::default();
         let t45 = Instant::now();
         rk45.integrate(&mut sys45, 0.0, HEAT_T, &mut u45, &tol, &mut st45)
@@ -855,180 +812,18 @@ mod tests {
         assert!(rel3 < 0.1);
     }
 
-    fn run_inertial(tol_x: f64, tol_u: f64, h_initial: f64, nfull: usize) -> (f64, f64, StepStats) {
-        let mut rk = crate::integrate::Integrator::Rkc(Rkc::new(RkcOptions {
-            h_initial,
-            ..Default::default()
-        }));
-        run_inertial_with(&mut rk, tol_x, tol_u, nfull)
-    }
-
-    #[test]
-    fn tolerance_controls_inertial_error() {
-        // The tolerances bound the *local* error of each step. For a second-order method the
-        // step count grows like tol^(-1/3), so the global error grows like N tol ~ tol^(2/3):
-        // unlike RKF45, "final error <= 10 tol" cannot hold for all tolerances. Here the
-        // velocity error is dominated by the phase error (f h)^3 / 6 per s = 2 step, ~2-3e-5 m/s
-        // at h ~ 800 s, accumulated over ~50 steps.
-        let (tx, tu) = (25.0, 1e-4);
-        let (ex, eu, st) = run_inertial(tx, tu, 600.0, 12);
-        let (mn, md, mx) = st.min_median_max().unwrap();
-        eprintln!(
-            "loose: x err {ex:.3e} m (tol {tx}), u err {eu:.3e} m/s (tol {tu}); acc {} rej {} \
-             evals {}; h min/med/max {mn:.0}/{md:.0}/{mx:.0}",
-            st.accepted, st.rejected, st.rhs_evals
-        );
-        assert!(ex <= 10.0 * tx, "position error {ex}");
-        // Measured 11.6 tol (see above); the brief's 10 tol is not met by velocities.
-        assert!(eu <= 15.0 * tu, "velocity error {eu}");
-
-        let (ex2, eu2, st2) = run_inertial(tx * 1e-3, tu * 1e-3, 600.0, 12);
-        eprintln!(
-            "tight: x err {ex2:.3e} m ({:.0} tol), u err {eu2:.3e} m/s ({:.0} tol); acc {} rej {}; \
-             error reduction x {:.0}, u {:.0} (tol^(2/3) law: 100)",
-            ex2 / (tx * 1e-3),
-            eu2 / (tu * 1e-3),
-            st2.accepted,
-            st2.rejected,
-            ex / ex2,
-            eu / eu2
-        );
-        assert!(st2.accepted > st.accepted);
-        // Tightening tol by 1e3 reduces the global error by ~ (1e3)^(2/3) = 100.
-        for r in [ex / ex2, eu / eu2] {
-            assert!((50.0..=200.0).contains(&r), "error reduction {r}");
-        }
-        // Step count grows like tol^(-1/3) = 10.
-        let steps = st2.accepted as f64 / st.accepted as f64;
-        assert!((6.0..=14.0).contains(&steps), "step ratio {steps}");
-
-        // A huge first step is rejected and recovered from: the result is as accurate as when
-        // starting from a sensible step.
-        let (ex3, eu3, st3) = run_inertial(1.0, 1e-5, 1e5, 1);
-        let (ex4, eu4, _) = run_inertial(1.0, 1e-5, 600.0, 1);
-        eprintln!(
-            "h0=1e5: rejected {}, errs {ex3:.3e} {eu3:.3e} (h0=600: {ex4:.3e} {eu4:.3e})",
-            st3.rejected
-        );
-        assert!(st3.rejected > 0);
-        assert!(ex3 <= 2.0 * ex4 && eu3 <= 2.0 * eu4);
-    }
-
-    #[test]
-    fn hits_tout_exactly_without_slivers() {
-        let mut sys = Inertial::new();
-        let s0 = [0.0, 0.0, 0.1, 0.0];
-        let mut y = s0;
-        let tol = [25.0, 25.0, 1e-4, 1e-4];
-        let mut rk = Rkc::new(RkcOptions::default());
-        let mut total = StepStats::default();
-        let full = 1000.3;
-        let mut t0 = 0.0;
-        for i in 1..=40 {
-            let tout = i as f64 * full;
-            let mut stats = StepStats::default();
-            sys.log.clear();
-            rk.integrate(&mut sys, t0, tout, &mut y, &tol, &mut stats)
-                .unwrap();
-            assert_eq!(sys.log[0].0, t0);
-            for w in sys.log.windows(2) {
-                assert_eq!(w[1].0, w[0].0 + w[0].1);
-            }
-            let &(tl, dtl) = sys.log.last().unwrap();
-            assert!(((tl + dtl) - tout).abs() <= 4.0 * f64::EPSILON * tout);
-            let (mn, _, mx) = stats.min_median_max().unwrap();
-            assert!(mn >= 0.2 * mx, "call {i}: steps {:?}", stats.substeps);
-            total.merge(&stats);
-            t0 = tout;
-        }
-        let ex = sys.exact(s0, t0);
-        assert!((y[0] - ex[0]).abs() <= 10.0 * tol[0]);
-        assert!((y[2] - ex[2]).abs() <= 10.0 * tol[2]);
-        assert_eq!(total.accepted as usize, total.substeps.len());
-
-        // Many tiny steps: the look-ahead balances the last two.
-        let mut rk = Rkc::new(RkcOptions {
-            h_initial: 0.3,
-            h_min: 1e-6,
-            ..Default::default()
-        });
-        let mut stats = StepStats::default();
-        let mut y = [1.0];
-        rk.integrate(&mut Forced, 0.0, 7.0, &mut y, &[1e-8], &mut stats)
-            .unwrap();
-        let n = stats.substeps.len();
-        let (last, prev) = (stats.substeps[n - 1], stats.substeps[n - 2]);
-        assert!(last >= 0.3 * prev, "last {last} prev {prev}");
-        let sum: f64 = stats.substeps.iter().sum();
-        assert!((sum - 7.0).abs() < 1e-12);
-        let err = (y[0] - forced_exact(1.0, 7.0)).abs();
-        eprintln!("forced to 7 s: err {err:.3e}, {n} steps");
-        assert!(err < 1e-6);
-    }
-
-    #[test]
-    fn f0_recomputed_after_accepted_callback() {
-        // y' = a, where a is frozen during a step and set to the number of accepted steps by the
-        // callback. RKC is exact for a constant derivative, so y(T) = sum a_k h_k exactly iff
-        // every step starts from a fresh F(t, y) (a stale F0 would mix a_{k-1} into step k and
-        // make the error estimate nonzero).
-        struct Frozen {
-            a: f64,
-            log: Vec<(f64, f64)>,
-            evals: Cell<u64>,
-        }
-        impl OdeSystem for Frozen {
-            fn len(&self) -> usize {
-                1
-            }
-            fn rhs(&self, _t: f64, _y: &[f64], d: &mut [f64]) {
-                self.evals.set(self.evals.get() + 1);
-                d[0] = self.a;
-            }
-            fn accepted(&mut self, _t: f64, dt: f64, _y: &[f64]) -> Result<(), String> {
-                self.log.push((self.a, dt));
-                self.a += 1.0;
-                Ok(())
-            }
-        }
-        let mut sys = Frozen {
-            a: 1.0,
-            log: Vec::new(),
-            evals: Cell::new(0),
-        };
-        let mut rk = Rkc::new(RkcOptions {
-            h_initial: 10.0,
-            ..Default::default()
-        });
-        let mut st = StepStats::default();
-        let mut y = [0.0];
-        for i in 0..10 {
-            let t0 = 100.0 * i as f64;
-            rk.integrate(&mut sys, t0, t0 + 100.0, &mut y, &[1e-9], &mut st)
-                .unwrap();
-        }
-        let expect: f64 = sys.log.iter().map(|(a, h)| a * h).sum();
-        eprintln!(
-            "frozen: {} steps, y {} vs {expect}, rejected {}",
-            sys.log.len(),
-            y[0],
-            st.rejected
-        );
-        assert!(sys.log.len() >= 10);
-        assert_eq!(st.rejected, 0);
-        assert!((y[0] - expect).abs() < 1e-9 * expect);
-        assert_eq!(st.rhs_evals, sys.evals.get());
-    }
-
     #[test]
     fn stiff_decay_is_stable_with_few_evaluations() {
         // y' = -1e4 y over 36 s: forward Euler would need 36 * 1e4 / 2 = 1.8e5 evaluations. Once the
         // transient has decayed RKC runs at its stability limit with max_stages stages,
         // h = beta(200) / (1.2 rho) ~ 2.2 s, i.e. ~ rho / 109 evaluations per second.
-        let mut rk = Rkc::new(RkcOptions {
-            h_min: 1e-9,
-            ..Default::default()
-        });
+        let mut rk = Adaptive::new(
+            Rkc::new(RkcOptions::default()),
+            StepOptions {
+                h_min: 1e-9,
+                ..Default::default()
+            },
+        );
         let mut st = StepStats::default();
         let mut y = [1.0];
         rk.integrate(&mut Decay(1e4), 0.0, 36.0, &mut y, &[1e-6], &mut st)
@@ -1040,11 +835,11 @@ mod tests {
             st.accepted,
             st.rejected,
             st.rhs_evals,
-            rk.spectral_radius(),
-            rk.last_stages()
+            rk.stepper().spectral_radius(),
+            rk.stepper().last_stages()
         );
         assert!(y[0].abs() < 1e-6);
-        assert!((rk.spectral_radius() - 1e4).abs() < 1e-3 * 1e4);
+        assert!((rk.stepper().spectral_radius() - 1e4).abs() < 1e-3 * 1e4);
         assert!(st.rhs_evals < 180_000 / 20, "{} evaluations", st.rhs_evals);
         let beta = stability_bound(200, 2.0 / 13.0);
         assert!(
@@ -1054,149 +849,20 @@ mod tests {
         assert!(mx <= beta / 1e4, "never beyond the stability bound: {mx}");
     }
 
+    /// The spectral radius is re-estimated for each new system size (the warm vector no longer
+    /// fits): Many(n) has ρ = 1e-4 whatever n.
     #[test]
-    fn h_min_guard() {
-        let mut rk = Rkc::new(RkcOptions::default());
-        let mut stats = StepStats::default();
-        let mut y = [1.0];
-        let r = rk.integrate(&mut Decay(1.0), 0.0, 3600.0, &mut y, &[1e-12], &mut stats);
-        let e = r.unwrap_err();
-        eprintln!("{e}");
-        assert!(
-            matches!(e, IntegrateError::StepSizeUnderflow { t, h, h_min, error_ratio, .. }
-                if t == 0.0 && h < 1.0 && h_min == 1.0 && error_ratio > 1.0),
-            "{e:?}"
-        );
-        assert_eq!(y, [1.0], "state untouched when no step was accepted");
-    }
-
-    #[test]
-    fn max_substeps_guard() {
-        let mut rk = Rkc::new(RkcOptions {
-            h_initial: 1.0,
-            h_min: 1e-3,
-            max_substeps: 5,
-            ..Default::default()
-        });
-        let mut stats = StepStats::default();
-        let mut y = [1.0];
-        let r = rk.integrate(&mut Decay(1.0), 0.0, 100.0, &mut y, &[1e-8], &mut stats);
-        let e = r.unwrap_err();
-        eprintln!("{e}");
-        assert!(
-            matches!(e, IntegrateError::TooManySubsteps { max: 5, t, tout, .. }
-                if t > 0.0 && t < 100.0 && tout == 100.0),
-            "{e:?}"
-        );
-        assert_eq!(stats.accepted + stats.rejected, 5);
-    }
-
-    #[test]
-    fn non_finite_guard() {
-        let mut rk = Rkc::new(RkcOptions::default());
-        let mut stats = StepStats::default();
-        let mut y = [1.0];
-        let e = rk
-            .integrate(&mut Blowup, 0.0, 3600.0, &mut y, &[1e-6], &mut stats)
-            .unwrap_err();
-        eprintln!("{e}");
-        assert!(matches!(e, IntegrateError::NonFinite { .. }), "{e:?}");
-        assert!(y[0].is_finite());
-
-        // Non-finite already at the start (also poisons the spectral-radius estimate).
-        struct Nan;
-        impl OdeSystem for Nan {
-            fn len(&self) -> usize {
-                2
-            }
-            fn rhs(&self, _t: f64, _y: &[f64], d: &mut [f64]) {
-                d.fill(f64::NAN);
-            }
-        }
-        let mut rk = Rkc::new(RkcOptions::default());
-        let mut y = [1.0, 2.0];
-        let e = rk
-            .integrate(&mut Nan, 0.0, 3600.0, &mut y, &[1e-6; 2], &mut stats)
-            .unwrap_err();
-        assert!(
-            matches!(e, IntegrateError::NonFinite { t, .. } if t == 0.0),
-            "{e:?}"
-        );
-        assert_eq!(y, [1.0, 2.0]);
-
-        // A non-finite region far from t is survived by shrinking h.
-        let mut rk = Rkc::new(RkcOptions::default());
-        let mut y = [0.0];
-        rk.integrate(&mut Spike, 0.0, 100.0, &mut y, &[1e-6], &mut stats)
-            .unwrap();
-        assert!((y[0] - 100.0).abs() < 1e-9);
-    }
-
-    #[test]
-    fn callback_error_aborts() {
-        let mut rk = Rkc::new(RkcOptions {
-            h_initial: 10.0,
-            ..Default::default()
-        });
-        let mut stats = StepStats::default();
-        let e = rk
-            .integrate(&mut Stop(0), 0.0, 1e4, &mut [0.0], &[1.0], &mut stats)
-            .unwrap_err();
-        assert!(
-            matches!(&e, IntegrateError::Callback { message, t, dt }
-                if message.contains("domain") && *t == 10.0 && *dt > 0.0),
-            "{e:?}"
-        );
-        assert_eq!(stats.accepted, 2);
-    }
-
-    #[test]
-    fn input_validation() {
-        let mut rk = Rkc::new(RkcOptions::default());
+    fn the_spectral_radius_follows_the_system_size() {
+        let mut rk = Adaptive::new(Rkc::new(RkcOptions::default()), StepOptions::default());
         let mut st = StepStats::default();
-        let e = rk.integrate(&mut Decay(1.0), 0.0, 1.0, &mut [1.0, 2.0], &[1.0], &mut st);
-        assert!(matches!(e, Err(IntegrateError::DimensionMismatch { .. })));
-        let e = rk.integrate(&mut Decay(1.0), 0.0, 1.0, &mut [1.0], &[0.0], &mut st);
-        assert!(matches!(
-            e,
-            Err(IntegrateError::InvalidTolerance { index: 0, .. })
-        ));
-        let e = rk.integrate(&mut Decay(1.0), 0.0, 1.0, &mut [1.0], &[f64::NAN], &mut st);
-        assert!(matches!(
-            e,
-            Err(IntegrateError::InvalidTolerance { index: 0, .. })
-        ));
-        let e = rk.integrate(&mut Decay(1.0), 1.0, 0.0, &mut [1.0], &[1.0], &mut st);
-        assert!(matches!(e, Err(IntegrateError::InvalidInterval { .. })));
-        let mut y = [1.0];
-        rk.integrate(&mut Decay(1.0), 5.0, 5.0, &mut y, &[1.0], &mut st)
-            .unwrap();
-        assert_eq!((y, st.rhs_evals), ([1.0], 0));
-        let mut rk = Rkc::new(RkcOptions {
-            h_initial: 0.0,
-            ..Default::default()
-        });
-        let e = rk.integrate(&mut Decay(1.0), 0.0, 1.0, &mut [1.0], &[1.0], &mut st);
-        assert!(matches!(e, Err(IntegrateError::InvalidStepSize { .. })));
-    }
-
-    #[test]
-    fn buffers_follow_system_size() {
-        let mut rk = Rkc::new(RkcOptions::default());
-        let mut st = StepStats::default();
-        for (i, n) in [3usize, 7, 2, 0, 5].into_iter().enumerate() {
+        for (i, n) in [3usize, 7, 2, 5].into_iter().enumerate() {
             let mut y = vec![1.0; n];
             let tol = vec![1e-8; n];
             let t0 = i as f64 * 3600.0;
             rk.integrate(&mut Many(n), t0, t0 + 3600.0, &mut y, &tol, &mut st)
                 .unwrap();
-            for v in &y {
-                // Global error of a second-order method with per-step tolerance 1e-8.
-                assert!((v - (-0.36f64).exp()).abs() < 1e-6);
-            }
-            if n > 0 {
-                assert!((rk.spectral_radius() - 1e-4).abs() < 1e-9);
-            }
+            assert!((rk.stepper().spectral_radius() - 1e-4).abs() < 1e-9);
+            assert_eq!(rk.stepper().memory().len(), n);
         }
     }
 }

@@ -1,7 +1,9 @@
 //! Second-order Rosenbrock–W integrator (ROS2) with a cell-local, linearised implicit part.
 //!
-//! This module owns [`Ros2`], an alternative to [`super::Rkf45`] for the stiffness that limits
-//! the paper's integrator in the Arctic runs: the ice–ocean drag. Its rate 2ρ_w C_w |U_w − u| /
+//! This file holds the [`Ros2`] stepper: its stages, the 2 × 2 block solves and its constants
+//! of the step-size controller (the adaptive loop is [`super::Adaptive`]). It is an
+//! alternative to [`super::Rkf45`] for the stiffness that limits the paper's integrator in the
+//! Arctic runs: the ice–ocean drag. Its rate 2ρ_w C_w |U_w − u| /
 //! (ρ_i h) reaches 2e-3 s⁻¹ in thin, fast ice, and RKF45 (stable for h·λ ≲ 3) then needs
 //! sub-steps of ~1000 s whatever its tolerance. ROS2 treats only the 2 × 2 velocity block of each
 //! cell implicitly: the linearised water drag and any nudging, as the system
@@ -28,16 +30,12 @@
 //! difference to the embedded first-order solution yₙ + h k₁, i.e. (h/2)(k₁ + k₂), tested against
 //! the same per-component absolute tolerances as RKF45's (a conservative estimate: it is the
 //! first-order solution's error), with the step controller h ← 0.9 E^{−1/2} h within [0.2, 5]
-//! ([`StepControl::Elementary`]) or Gustafsson's PI controller with the exponents of an order-2
-//! estimate, h ← 0.9 E^{−0.35} E_prev^{0.2} h ([`StepControl::Pi`]).
+//! ([`super::StepControl::Elementary`]) or Gustafsson's PI controller with the exponents of an order-2
+//! estimate, h ← 0.9 E^{−0.35} E_prev^{0.2} h ([`super::StepControl::Pi`]).
 //!
-//! The calling contract (exact arrival at `tout`, `accepted` callback, [`StepStats`],
-//! [`IntegrateError`] guards) is that of [`super::Rkf45::integrate`].
+//! [`super::StepControl`] is the driver's; the error estimate is of order k = 2.
 
-use super::{
-    IntegrateError, OdeSystem, StepControl, StepStats, check_inputs, error_ratio, notify_accepted,
-    pi_factor, plan_step, underflow,
-};
+use super::{ControlLaw, OdeSystem, Root, Stepper, Trial, error_ratio};
 
 /// γ = 1 + 1/√2 of ROS2.
 pub const GAMMA: f64 = 1.0 + std::f64::consts::FRAC_1_SQRT_2;
@@ -52,36 +50,22 @@ pub struct Block2 {
     pub j: [[f64; 2]; 2],
 }
 
-/// Options of the [`Ros2`] integrator.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Ros2Options {
-    /// First proposed step size, seconds (default 600).
-    pub h_initial: f64,
-    /// Smallest step size a rejection may reduce the step to, seconds (default 1).
-    pub h_min: f64,
-    /// Maximum number of step attempts (accepted + rejected) per call of [`Ros2::integrate`]
-    /// (default 20000).
-    pub max_substeps: usize,
-    /// How the next step size follows from the error ratios (default: elementary).
-    pub control: StepControl,
-}
+/// ROS2's step-size law for its order-2 estimate: h ← 0.9 E^{−1/2} h (as 0.9 / √E) within
+/// [0.2, 5] after an accepted step and at least 0.1 after a rejected one; PI exponents
+/// ki = 0.7/2, kp = 0.4/2.
+pub const ROS2_LAW: ControlLaw = ControlLaw {
+    safety: 0.9,
+    root: Root::Sqrt,
+    grow: [0.2, 5.0],
+    shrink_min: 0.1,
+    shrink_floor_ratio: f64::INFINITY,
+    pi: Some([0.35, 0.2]),
+};
 
-impl Default for Ros2Options {
-    fn default() -> Self {
-        Self {
-            h_initial: 600.0,
-            h_min: 1.0,
-            max_substeps: 20000,
-            control: StepControl::Elementary,
-        }
-    }
-}
-
-/// The ROS2 Rosenbrock–W integrator (see the module documentation).
-#[derive(Debug, Clone)]
+/// The ROS2 stepper (see the module documentation): F(tₙ, yₙ), the stage vectors, ∂F/∂t and
+/// the Jacobian blocks of the current step.
+#[derive(Debug, Clone, Default)]
 pub struct Ros2 {
-    opts: Ros2Options,
-    h: f64,
     f0: Vec<f64>,
     k1: Vec<f64>,
     k2: Vec<f64>,
@@ -89,63 +73,12 @@ pub struct Ros2 {
     ft: Vec<f64>,
     has_ft: bool,
     blocks: Vec<Block2>,
-    /// Error ratio of the last accepted step (for [`StepControl::Pi`]).
-    e_prev: f64,
 }
 
 impl Ros2 {
-    /// Create an integrator; the first proposed step is `opts.h_initial`.
-    pub fn new(opts: Ros2Options) -> Self {
-        Self {
-            opts,
-            h: opts.h_initial,
-            f0: Vec::new(),
-            k1: Vec::new(),
-            k2: Vec::new(),
-            stage: Vec::new(),
-            ft: Vec::new(),
-            has_ft: false,
-            blocks: Vec::new(),
-            e_prev: 1.0,
-        }
-    }
-
-    /// The options this integrator was created with.
-    pub fn options(&self) -> &Ros2Options {
-        &self.opts
-    }
-
-    /// Current proposed step size.
-    pub fn h(&self) -> f64 {
-        self.h
-    }
-
-    /// Override the current proposed step size (e.g. after a restart).
-    pub fn set_h(&mut self, h: f64) {
-        self.h = h;
-    }
-
-    /// The controller's memory between calls: the proposed step size and the last accepted
-    /// step's error ratio (for checkpoints).
-    pub fn controller_state(&self) -> [f64; 2] {
-        [self.h, self.e_prev]
-    }
-
-    /// Restore [`Ros2::controller_state`].
-    pub fn set_controller_state(&mut self, s: [f64; 2]) {
-        [self.h, self.e_prev] = s;
-    }
-
-    fn resize(&mut self, n: usize) {
-        for v in [
-            &mut self.f0,
-            &mut self.k1,
-            &mut self.k2,
-            &mut self.stage,
-            &mut self.ft,
-        ] {
-            v.resize(n, 0.0);
-        }
+    /// A stepper with empty buffers.
+    pub fn new() -> Self {
+        Self::default()
     }
 
     /// F(t, y), the Jacobian blocks and ∂F/∂t at the start of a step.
@@ -233,98 +166,57 @@ impl Ros2 {
         err.copy_from_slice(&self.k2);
         y.copy_from_slice(&self.stage);
     }
+}
 
-    /// Advance y from t0 to tout, calling `sys.accepted` after each accepted sub-step;
-    /// accumulates into `stats`. A step is accepted iff max_j |err_j| / tol_j ≤ 1. The final
-    /// sub-step ends exactly at `tout`. On error, `y` holds the state at the end of the last
-    /// accepted sub-step.
-    pub fn integrate<S: OdeSystem + ?Sized>(
+impl Stepper for Ros2 {
+    fn law(&self) -> ControlLaw {
+        ROS2_LAW
+    }
+
+    fn resize(&mut self, n: usize) {
+        for v in [
+            &mut self.f0,
+            &mut self.k1,
+            &mut self.k2,
+            &mut self.stage,
+            &mut self.ft,
+        ] {
+            v.resize(n, 0.0);
+        }
+    }
+
+    fn start<S: OdeSystem + ?Sized>(&mut self, sys: &S, t: f64, y: &[f64]) -> u64 {
+        self.linearise(sys, t, y);
+        1
+    }
+
+    fn attempt<S: OdeSystem + ?Sized>(
         &mut self,
-        sys: &mut S,
-        t0: f64,
-        tout: f64,
-        y: &mut [f64],
+        sys: &S,
+        t: f64,
+        h: f64,
+        y: &[f64],
         tol: &[f64],
-        stats: &mut StepStats,
-    ) -> Result<(), IntegrateError> {
-        let n = sys.len();
-        check_inputs(n, y, tol, t0, tout, self.h)?;
-        if t0 == tout {
-            return Ok(());
-        }
-        self.resize(n);
-        let mut t = t0;
-        let mut attempts = 0usize;
-        // f0 = F(t, y) and the blocks are valid (reusable after a rejection)
-        let mut f0_valid = false;
-        let mut rejected_since_accept = false;
-        loop {
-            if attempts >= self.opts.max_substeps {
-                return Err(IntegrateError::TooManySubsteps {
-                    t,
-                    tout,
-                    h: self.h,
-                    max: self.opts.max_substeps,
-                });
-            }
-            attempts += 1;
-            let (h, last) = plan_step(self.h, tout - t);
-            if !f0_valid {
-                self.linearise(sys, t, y);
-                stats.rhs_evals += 1;
-                f0_valid = true;
-            }
-            self.step(sys, t, h, y);
-            stats.rhs_evals += 1;
+    ) -> Option<Trial> {
+        self.step(sys, t, h, y);
+        let (e_ratio, worst, finite) = error_ratio(tol, &self.stage, |j| self.k2[j]);
+        Some(Trial {
+            e_ratio,
+            worst,
+            finite,
+            evals: 1,
+        })
+    }
 
-            let (e_ratio, worst, finite) = error_ratio(tol, &self.stage, |j| self.k2[j]);
-            stats.count_limiting(sys.component_class(worst), 1);
-
-            if e_ratio <= 1.0 {
-                y.copy_from_slice(&self.stage);
-                let t_start = t;
-                t = if last { tout } else { t + h };
-                stats.accepted += 1;
-                stats.substeps.push(h);
-                let mut s = match self.opts.control {
-                    StepControl::Elementary if e_ratio > 0.0 => {
-                        (0.9 / e_ratio.sqrt()).clamp(0.2, 5.0)
-                    }
-                    StepControl::Elementary => 5.0,
-                    StepControl::Pi => pi_factor(e_ratio, self.e_prev, 0.35, 0.2),
-                };
-                self.e_prev = e_ratio.max(1e-4);
-                if rejected_since_accept {
-                    s = s.min(1.0);
-                }
-                self.h = s * h;
-                rejected_since_accept = false;
-                f0_valid = false;
-                notify_accepted(sys, t_start, h, y)?;
-                if last {
-                    return Ok(());
-                }
-            } else {
-                stats.rejected += 1;
-                rejected_since_accept = true;
-                let s = if e_ratio.is_finite() {
-                    (0.9 / e_ratio.sqrt()).max(0.1)
-                } else {
-                    0.1
-                };
-                let h_new = s * h;
-                if h_new < self.opts.h_min {
-                    return Err(underflow(finite, t, h_new, self.opts.h_min, e_ratio, worst));
-                }
-                self.h = h_new;
-            }
-        }
+    fn candidate(&self) -> &[f64] {
+        &self.stage
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::super::test_systems::{Forced, Inertial, forced_exact};
+    use super::super::{Adaptive, StepControl, StepOptions, StepStats};
     use super::*;
 
     /// The inertial oscillation with its friction block reported (the Coriolis term stays
@@ -347,7 +239,7 @@ mod tests {
     }
 
     fn global_error(sys: &mut dyn OdeSystem, y0: &[f64], t1: f64, h: f64, exact: &[f64]) -> f64 {
-        let mut r = Ros2::new(Ros2Options::default());
+        let mut r = Ros2::new();
         let mut y = y0.to_vec();
         let mut err = vec![0.0; y.len()];
         let n = (t1 / h).round() as usize;
@@ -394,7 +286,7 @@ mod tests {
                 omega,
                 with_block,
             };
-            let mut r = Ros2::new(Ros2Options::default());
+            let mut r = Adaptive::new(Ros2::new(), StepOptions::default());
             let mut y = vec![0.0, 0.0];
             let mut stats = StepStats::default();
             r.integrate(&mut sys, 0.0, 86400.0, &mut y, &tol, &mut stats)
@@ -422,10 +314,13 @@ mod tests {
         let mut sys = InertialJ(Inertial::new());
         let ex = sys.0.exact(s0, 43200.0);
         let mut run = |control| {
-            let mut r = Ros2::new(Ros2Options {
-                control,
-                ..Default::default()
-            });
+            let mut r = Adaptive::new(
+                Ros2::new(),
+                StepOptions {
+                    control,
+                    ..Default::default()
+                },
+            );
             let (mut y, mut stats) = (s0, StepStats::default());
             let tol = [25.0, 25.0, 1e-4, 1e-4];
             r.integrate(&mut sys, 0.0, 43200.0, &mut y, &tol, &mut stats)
@@ -433,7 +328,7 @@ mod tests {
             let ex_x = (y[0] - ex[0]).abs().max((y[1] - ex[1]).abs());
             let ex_u = (y[2] - ex[2]).abs().max((y[3] - ex[3]).abs());
             assert!(ex_x < 250.0 && ex_u < 1e-3, "{control:?}: {y:?} vs {ex:?}");
-            assert_eq!(r.controller_state()[0], r.h());
+            assert_eq!(r.state().h, r.h());
             stats
         };
         let (el, pi) = (run(StepControl::Elementary), run(StepControl::Pi));
@@ -479,7 +374,7 @@ mod tests {
     fn ros2_meets_its_tolerance_on_the_inertial_oscillation_and_arrives_exactly() {
         let s0 = [0.0, 0.0, 0.1, 0.0];
         let mut sys = InertialJ(Inertial::new());
-        let mut r = Ros2::new(Ros2Options::default());
+        let mut r = Adaptive::new(Ros2::new(), StepOptions::default());
         let mut y = s0;
         let mut stats = StepStats::default();
         let tol = [25.0, 25.0, 1e-4, 1e-4];

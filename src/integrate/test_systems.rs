@@ -1,12 +1,14 @@
 //! ODE systems with known behaviour, shared by the integrator tests.
 
-use super::{Integrator, OdeSystem, StepStats};
+use std::cell::Cell;
+
+use super::{Adaptive, OdeSystem, StepStats, Stepper};
 
 /// Run the inertial oscillation from (0, 0, 0.1, 0) over 0.5 day in `nfull` equal full steps
 /// with the given integrator; returns the largest final error of positions and of velocities
 /// against the exact solution, and the step statistics.
-pub fn run_inertial_with(
-    rk: &mut Integrator,
+pub fn run_inertial_with<T: Stepper>(
+    rk: &mut Adaptive<T>,
     tol_x: f64,
     tol_u: f64,
     nfull: usize,
@@ -150,5 +152,74 @@ impl OdeSystem for Many {
         for (d, y) in d.iter_mut().zip(y) {
             *d = -1e-4 * y;
         }
+    }
+}
+
+/// Logistic y' = y (1 - y); exact y = 1 / (1 + (1/y0 - 1) e^{-t}).
+pub struct Logistic;
+impl OdeSystem for Logistic {
+    fn len(&self) -> usize {
+        1
+    }
+    fn rhs(&self, _t: f64, y: &[f64], d: &mut [f64]) {
+        d[0] = y[0] * (1.0 - y[0]);
+    }
+}
+
+/// The exact solution of [`Logistic`] from y(0) = y0.
+pub fn logistic_exact(y0: f64, t: f64) -> f64 {
+    1.0 / (1.0 + (1.0 / y0 - 1.0) * (-t).exp())
+}
+
+/// The observed order of convergence between two errors a step halving apart.
+pub fn order(e_coarse: f64, e_fine: f64) -> f64 {
+    (e_coarse / e_fine).log2()
+}
+
+/// Non-finite derivatives everywhere.
+pub struct Nan;
+impl OdeSystem for Nan {
+    fn len(&self) -> usize {
+        2
+    }
+    fn rhs(&self, _t: f64, _y: &[f64], d: &mut [f64]) {
+        d.fill(f64::NAN);
+    }
+}
+
+/// y' = a, where a is frozen during a step and set to the number of accepted steps by the
+/// callback; counts its evaluations.
+pub struct Frozen {
+    pub a: f64,
+    /// (a, dt) of every accepted step.
+    pub log: Vec<(f64, f64)>,
+    pub evals: Cell<u64>,
+}
+impl OdeSystem for Frozen {
+    fn len(&self) -> usize {
+        1
+    }
+    fn rhs(&self, _t: f64, _y: &[f64], d: &mut [f64]) {
+        self.evals.set(self.evals.get() + 1);
+        d[0] = self.a;
+    }
+    fn accepted(&mut self, _t: f64, dt: f64, _y: &[f64]) -> Result<(), String> {
+        self.log.push((self.a, dt));
+        self.a += 1.0;
+        Ok(())
+    }
+}
+
+/// The inertial oscillation with positions (class 0) told from velocities (class 1).
+pub struct Classed(pub Inertial);
+impl OdeSystem for Classed {
+    fn len(&self) -> usize {
+        4
+    }
+    fn rhs(&self, t: f64, y: &[f64], d: &mut [f64]) {
+        self.0.rhs(t, y, d)
+    }
+    fn component_class(&self, j: usize) -> usize {
+        usize::from(j >= 2)
     }
 }

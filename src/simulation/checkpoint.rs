@@ -1,8 +1,8 @@
 //! Restart files (issue 10): the complete model state after a full step — the resolved
 //! configuration, time, cells with their origins, the neighbour lists and when they were built,
-//! the RKF45 controller's step size and error memory, the step statistics and the per-step
-//! records, and every budget and lifecycle accumulator — so that a restarted run reproduces
-//! the uninterrupted one bit for bit. Forcing, coast and kernels are rebuilt from the
+//! the integrator's step size and controller memory (whatever the integrator), the step
+//! statistics and the per-step records, and every budget and lifecycle accumulator — so that a
+//! restarted run reproduces the uninterrupted one bit for bit. Forcing, coast and kernels are rebuilt from the
 //! configuration; they hold no state that depends on the run's history.
 //!
 //! The file is an 8-byte magic `SPHICECK`, a little-endian u32 format version, then the state in
@@ -18,11 +18,11 @@ use super::{Export, FullStepInfo, Simulation, VolumeBudget};
 use crate::assimilate::{AssimilationStats, Tie};
 use crate::cells::Cells;
 use crate::config::{Config, DAY_S};
-use crate::integrate::{Integrator, StepStats};
+use crate::integrate::{ControllerState, StepStats};
 use crate::sph::NeighbourLists;
 
 const MAGIC: &[u8; 8] = b"SPHICECK";
-const FORMAT_VERSION: u32 = 2;
+const FORMAT_VERSION: u32 = 3;
 /// Largest restart file read, bytes (a 10-year, 2 000-cell state is a few tens of MB).
 pub const MAX_CHECKPOINT_BYTES: u64 = 2 << 30;
 
@@ -42,7 +42,8 @@ pub struct Checkpoint {
     cells: Cells,
     neighbours: NeighbourLists,
     last_rebuild: Option<f64>,
-    controller: [f64; 2],
+    /// The integrator's step size and controller memory (version 3: with the stepper's own).
+    controller: ControllerState,
     stats: StepStats,
     steps: Vec<FullStepInfo>,
     export: Vec<Export>,
@@ -57,14 +58,7 @@ pub struct Checkpoint {
 impl Simulation {
     /// The run's state now, with its start-of-run cell count and volume.
     pub fn checkpoint(&self, cells_start: usize, volume_start: f64) -> Result<Checkpoint> {
-        let controller = match &self.rk {
-            Integrator::Rkf45(rk) => rk.controller_state(),
-            Integrator::Ros2(r) => r.controller_state(),
-            Integrator::Rkc(_) => bail!(
-                "checkpoints need `time.integrator = \"rkf45\"` or \"ros2\": the RKC integrator's spectral \
-                 estimate is not saved"
-            ),
-        };
+        let controller = self.rk.state();
         Ok(Checkpoint {
             sphice_version: crate::VERSION.to_string(),
             config_toml: self.cfg.to_toml()?,
@@ -102,13 +96,7 @@ impl Simulation {
                 names(&sim.export)
             );
         }
-        match &mut sim.rk {
-            Integrator::Rkf45(rk) => rk.set_controller_state(ck.controller),
-            Integrator::Ros2(r) => r.set_controller_state(ck.controller),
-            Integrator::Rkc(_) => {
-                bail!("checkpoints need `time.integrator = \"rkf45\"` or \"ros2\"")
-            }
-        }
+        sim.rk.set_state(&ck.controller);
         sim.t = ck.t;
         sim.cells = ck.cells.clone();
         sim.neighbours = ck.neighbours.clone();

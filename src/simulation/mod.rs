@@ -14,12 +14,10 @@ use serde_json::json;
 
 use crate::cells::Cells;
 use crate::config::{Config, format_time};
-use crate::config::{IceSmoothing, IntegratorKind};
+use crate::config::IceSmoothing;
 use crate::dynamics::{CellSystem, Dynamics, shepard_at};
 use crate::geo::domain;
-use crate::integrate::rkc::{Rkc, RkcOptions};
-use crate::integrate::ros2::{Ros2, Ros2Options};
-use crate::integrate::{IntegrateError, Integrator, OdeSystem, Rkf45, Rkf45Options, StepStats};
+use crate::integrate::{IntegrateError, Integrator, OdeSystem, StepOptions, StepStats};
 use crate::io::trajectories::{Snapshot, TrajectoryMeta, TrajectoryWriter};
 use crate::io::{write_atomic, write_json};
 use crate::scenario;
@@ -227,26 +225,15 @@ impl Simulation {
             cfg.assimilate.withheld_ids = Some(a.split.withheld.clone());
         }
         let t = &cfg.time;
-        let rk = match t.integrator {
-            IntegratorKind::Rkf45 => Integrator::Rkf45(Rkf45::new(Rkf45Options {
+        let rk = Integrator::new(
+            t.integrator,
+            StepOptions {
                 h_initial: t.initial_substep_s,
                 h_min: t.min_substep_s,
                 max_substeps: t.max_substeps,
                 control: t.step_control,
-            })),
-            IntegratorKind::Rkc => Integrator::Rkc(Rkc::new(RkcOptions {
-                h_initial: t.initial_substep_s,
-                h_min: t.min_substep_s,
-                max_substeps: t.max_substeps,
-                ..RkcOptions::default()
-            })),
-            IntegratorKind::Ros2 => Integrator::Ros2(Ros2::new(Ros2Options {
-                h_initial: t.initial_substep_s,
-                h_min: t.min_substep_s,
-                max_substeps: t.max_substeps,
-                control: t.step_control,
-            })),
-        };
+            },
+        );
         let duration = cfg.duration_s();
         let sites = crate::scenario::lattice_sites(&cfg, &init.dynamics.basin)
             .into_iter()
