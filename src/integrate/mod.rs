@@ -18,11 +18,11 @@ use thiserror::Error;
 
 use crate::config::IntegratorKind;
 
+#[cfg(test)]
+mod contract_tests;
 pub mod rkc;
 pub mod rkf45;
 pub mod ros2;
-#[cfg(test)]
-mod contract_tests;
 #[cfg(test)]
 mod test_systems;
 
@@ -219,10 +219,6 @@ pub enum StepControl {
     Pi,
 }
 
-/// The factor after a rejected step with a non-finite error ratio, or one at or above
-/// [`ControlLaw::shrink_floor_ratio`].
-pub const SHRINK_FLOOR: f64 = 0.1;
-
 /// How a [`ControlLaw`] evaluates E^{−1/k}.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Root {
@@ -232,45 +228,63 @@ pub enum Root {
     Sqrt,
 }
 
-/// A stepper's constants of the step-size controller: the elementary law
-/// s = σ E^{−1/k} and its bounds, and the PI exponents (see [`StepControl`]).
+/// One side of the elementary law: the factor σ E^{−1/k} within `bounds` on one side of the
+/// error ratio `ratio`, and the fixed factor `fixed` on the other (at E = 0 after an accepted
+/// step, at E = ∞ after a rejected one).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Branch {
+    /// Bounds [lo, hi] of σ E^{−1/k} (±∞ where the law needs none).
+    pub bounds: [f64; 2],
+    /// Accepted steps use the law above this ratio, rejected ones below it.
+    pub ratio: f64,
+    /// The factor beyond `ratio`.
+    pub fixed: f64,
+}
+
+/// A stepper's constants of the step-size controller: the elementary law s = σ E^{−1/k} after
+/// accepted and rejected steps, and the PI exponents (see [`StepControl`]). The fields keep
+/// each stepper's own piecewise form exactly, so its step sizes are those it always took.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ControlLaw {
     /// Safety factor σ.
     pub safety: f64,
     /// How E^{−1/k} is evaluated.
     pub root: Root,
-    /// Bounds of the factor after an accepted step; E = 0 takes the upper one.
-    pub grow: [f64; 2],
-    /// Lower bound of the factor after a rejected step (the upper one is 1).
-    pub shrink_min: f64,
-    /// Rejections with E at or above this ratio (and non-finite ones) take [`SHRINK_FLOOR`].
-    pub shrink_floor_ratio: f64,
+    /// After an accepted step (E ≤ 1).
+    pub grow: Branch,
+    /// After a rejected step (E > 1, ∞ if not finite).
+    pub shrink: Branch,
     /// Gustafsson's exponents [ki, kp] = [0.7/k, 0.4/k] of [`StepControl::Pi`], if offered.
     pub pi: Option<[f64; 2]>,
 }
 
 impl ControlLaw {
-    /// σ E^{−1/k}.
-    fn scale(&self, e: f64) -> f64 {
+    /// σ E^{−1/k} within `bounds`.
+    fn scale(&self, e: f64, [lo, hi]: [f64; 2]) -> f64 {
         match self.root {
             Root::Pow(p) => self.safety * e.powf(-p),
             Root::Sqrt => self.safety / e.sqrt(),
         }
+        .clamp(lo, hi)
     }
 
     /// The elementary factor after an accepted step with ratio `e` ≤ 1.
     pub fn grow(&self, e: f64) -> f64 {
-        let [lo, hi] = self.grow;
-        if e > 0.0 { self.scale(e).clamp(lo, hi) } else { hi }
+        let b = self.grow;
+        if e > b.ratio {
+            self.scale(e, b.bounds)
+        } else {
+            b.fixed
+        }
     }
 
     /// The factor after a rejected step with ratio `e` > 1 (∞ if not finite).
     pub fn shrink(&self, e: f64) -> f64 {
-        if e < self.shrink_floor_ratio {
-            self.scale(e).clamp(self.shrink_min, 1.0)
+        let b = self.shrink;
+        if e < b.ratio {
+            self.scale(e, b.bounds)
         } else {
-            SHRINK_FLOOR
+            b.fixed
         }
     }
 
@@ -518,11 +532,7 @@ fn plan_step(h: f64, remaining: f64) -> (f64, bool) {
 
 /// The error ratio E = max_j |err(j)| / tol_j of a step, its worst component, and whether every
 /// error and new state `stage[j]` is finite (if not, E = ∞ and the first bad component).
-pub fn error_ratio(
-    tol: &[f64],
-    stage: &[f64],
-    err: impl Fn(usize) -> f64,
-) -> (f64, usize, bool) {
+pub fn error_ratio(tol: &[f64], stage: &[f64], err: impl Fn(usize) -> f64) -> (f64, usize, bool) {
     let (mut e_ratio, mut worst) = (0.0f64, 0);
     for (j, &tol_j) in tol.iter().enumerate() {
         let e = err(j);
@@ -766,4 +776,3 @@ pub enum IntegrateError {
         message: String,
     },
 }
-

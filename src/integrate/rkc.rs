@@ -22,7 +22,7 @@
 //! The spectral direction of the last estimate warm-starts the next one, across calls too: it
 //! is the stepper's [`Stepper::memory`], so a checkpoint saves it.
 
-use super::{ControlLaw, OdeSystem, Root, Stepper, Trial, error_ratio};
+use super::{Branch, ControlLaw, OdeSystem, Root, Stepper, Trial, error_ratio};
 
 /// Safety factor applied to the spectral-radius estimate when choosing stages.
 const RHO_SAFETY: f64 = 1.2;
@@ -34,13 +34,21 @@ const RHO_MAX_ITER: usize = 20;
 const RHO_REL_TOL: f64 = 0.01;
 
 /// RKC's step-size law for its order-3 estimate: h ← 0.8 E^{−1/3} h within [0.1, 10] after an
-/// accepted step and within [0.1, 1] after a rejected one; no PI controller.
+/// accepted step (10 at E = 0) and within [0.1, 1] after a rejected one (0.1 if E is not
+/// finite); no PI controller.
 pub const RKC_LAW: ControlLaw = ControlLaw {
     safety: 0.8,
     root: Root::Pow(1.0 / 3.0),
-    grow: [0.1, 10.0],
-    shrink_min: 0.1,
-    shrink_floor_ratio: f64::INFINITY,
+    grow: Branch {
+        bounds: [0.1, 10.0],
+        ratio: 0.0,
+        fixed: 10.0,
+    },
+    shrink: Branch {
+        bounds: [0.1, 1.0],
+        ratio: f64::INFINITY,
+        fixed: 0.1,
+    },
     pi: None,
 };
 
@@ -436,7 +444,8 @@ impl Stepper for Rkc {
             return None;
         }
         // h was capped for stability, so None only happens through rounding at the cap.
-        let s = stages_for(h * rho_b, self.max_stages, self.opts.damping).unwrap_or(self.max_stages);
+        let s =
+            stages_for(h * rho_b, self.max_stages, self.opts.damping).unwrap_or(self.max_stages);
         self.stages(sys, t, h, s, y);
         self.last_stages = s;
         sys.rhs(t + h, &self.ym1, &mut self.fj);
@@ -468,7 +477,11 @@ impl Stepper for Rkc {
 
     /// The dominant direction of the last estimate (empty if it is not usable).
     fn memory(&self) -> Vec<f64> {
-        if self.v_valid { self.v.clone() } else { Vec::new() }
+        if self.v_valid {
+            self.v.clone()
+        } else {
+            Vec::new()
+        }
     }
 
     fn restore(&mut self, memory: &[f64]) {

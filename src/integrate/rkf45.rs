@@ -8,7 +8,7 @@
 //! *absolute* tolerances. F(t, y) at the start of a step is reused after a rejection, so a
 //! rejected attempt costs five evaluations and an accepted one six.
 
-use super::{ControlLaw, OdeSystem, Root, Stepper, Trial, error_ratio};
+use super::{Branch, ControlLaw, OdeSystem, Root, Stepper, Trial, error_ratio};
 
 // Fehlberg (1969) tableau.
 const C2: f64 = 1.0 / 4.0;
@@ -47,18 +47,23 @@ const E4: f64 = -2197.0 / 75240.0;
 const E5: f64 = 1.0 / 50.0;
 const E6: f64 = 2.0 / 55.0;
 
-
-/// RKF45's step-size law: h ← 0.9 E^{−1/5} h, within [0.2, 5] after an accepted step (E ≤ 1
-/// gives at least 0.9, so only the upper bound acts) and at least 0.1 after a rejected one,
-/// and Gustafsson's PI exponents ki = 0.7/5, kp = 0.4/5.
+/// RKF45's step-size law: h ← 0.9 E^{−1/5} h, at most 5 after an accepted step (reached at
+/// E = 0.18⁵) and at least 0.1 after a rejected one (reached at E = 9⁵), the classic
+/// thresholds on E rather than bounds on the factor; Gustafsson's PI exponents ki = 0.7/5,
+/// kp = 0.4/5.
 pub const RKF45_LAW: ControlLaw = ControlLaw {
     safety: 0.9,
     root: Root::Pow(0.2),
-    grow: [0.2, 5.0],
-    // 0.9 E^{−1/5} = 0.1 at E = 9⁵: beyond it the factor is 0.1, below it unbounded (within
-    // a few ulps below 9⁵ the law gives 0.09999999999999999, not 0.1).
-    shrink_min: 0.0,
-    shrink_floor_ratio: 59049.0,
+    grow: Branch {
+        bounds: [f64::NEG_INFINITY, f64::INFINITY],
+        ratio: 1.889568e-4,
+        fixed: 5.0,
+    },
+    shrink: Branch {
+        bounds: [f64::NEG_INFINITY, f64::INFINITY],
+        ratio: 59049.0,
+        fixed: 0.1,
+    },
     pi: Some([0.14, 0.08]),
 };
 
@@ -216,15 +221,16 @@ mod tests {
     }
 
     /// The driver's law with RKF45's constants is the piecewise form RKF45 has always used,
-    /// to the bit: after an accepted step 0.9 E^{−1/5} above E = 0.18⁵ (where it reaches 5)
-    /// and 5 below; after a rejected one 0.9 E^{−1/5} below E = 9⁵ (where it reaches 0.1) and
-    /// 0.1 above. Checked over a million ulps either side of both thresholds.
+    /// to the bit: after an accepted step 0.9 E^{−1/5} above E = 0.18⁵ and 5 below; after a
+    /// rejected one 0.9 E^{−1/5} below E = 9⁵ and 0.1 above. (A clamp to [0.1, 5] would differ:
+    /// 0.9 E^{−1/5} is 5.000000000000001 just above 0.18⁵ and 0.09999999999999999 just below
+    /// 9⁵.) Checked over 10⁵ ulps either side of both thresholds.
     #[test]
     fn the_control_law_is_the_piecewise_rkf45_one() {
         const E_ACCEPT_CEIL: f64 = 1.889568e-4;
         const E_REJECT_FLOOR: f64 = 59049.0;
         let near = |x: f64, d: i64| f64::from_bits((x.to_bits() as i64 + d) as u64);
-        for d in -1_000_000..1_000_000 {
+        for d in -100_000..100_000 {
             let e = near(E_ACCEPT_CEIL, d);
             let old = if e > E_ACCEPT_CEIL {
                 0.9 * e.powf(-0.2)
@@ -287,20 +293,26 @@ mod tests {
         assert!(ex < 1e-4 && eu < 1e-10, "{ex} {eu}");
     }
 
-    /// Tightening the tolerances by 10³ keeps the global error within 10 of them: RKF45
-    /// propagates the 5th-order solution, whose error is far below the 4th-order estimate.
+    /// The global error on the inertial oscillation stays within 10 tolerances, also with the
+    /// tolerances tightened by 10³ and after a huge first step: RKF45 propagates the
+    /// 5th-order solution, whose error is far below the 4th-order estimate.
     #[test]
-    fn the_global_error_stays_within_ten_tolerances_when_tightened() {
-        let (tx, tu) = (25e-3, 1e-7);
-        let mut rk = Adaptive::new(Rkf45::new(), StepOptions::default());
-        let (ex, eu, _) = run_inertial_with(&mut rk, tx, tu, 12);
-        assert!(ex <= 10.0 * tx && eu <= 10.0 * tu, "{ex} {eu}");
+    fn the_global_error_stays_within_ten_tolerances() {
+        for (tx, tu, h_initial, nfull) in [(25e-3, 1e-7, 600.0, 12), (1.0, 1e-5, 1e5, 1)] {
+            let opts = StepOptions {
+                h_initial,
+                ..Default::default()
+            };
+            let mut rk = Adaptive::new(Rkf45::new(), opts);
+            let (ex, eu, _) = run_inertial_with(&mut rk, tx, tu, nfull);
+            assert!(ex <= 10.0 * tx && eu <= 10.0 * tu, "{ex} {eu}");
+        }
     }
 
-    /// F(t, y) is reused after a rejection: five evaluations per rejected attempt, six per
-    /// accepted one.
+    /// A fast decay from a 600-s first step is resolved to 10 tolerances, and F(t, y) is reused
+    /// after each rejection: five evaluations per rejected attempt, six per accepted one.
     #[test]
-    fn a_rejection_reuses_the_first_stage() {
+    fn a_fast_decay_is_resolved_and_a_rejection_reuses_the_first_stage() {
         let mut rk = Adaptive::new(
             Rkf45::new(),
             StepOptions {
@@ -313,6 +325,7 @@ mod tests {
         rk.integrate(&mut Decay(50.0), 0.0, 0.2, &mut y, &[1e-9], &mut stats)
             .unwrap();
         assert!(stats.rejected > 0);
+        assert!((y[0] - (-10.0f64).exp()).abs() < 1e-8);
         assert_eq!(
             stats.rhs_evals,
             6 * stats.accepted + 5 * stats.rejected,

@@ -35,7 +35,7 @@
 //!
 //! [`super::StepControl`] is the driver's; the error estimate is of order k = 2.
 
-use super::{ControlLaw, OdeSystem, Root, Stepper, Trial, error_ratio};
+use super::{Branch, ControlLaw, OdeSystem, Root, Stepper, Trial, error_ratio};
 
 /// γ = 1 + 1/√2 of ROS2.
 pub const GAMMA: f64 = 1.0 + std::f64::consts::FRAC_1_SQRT_2;
@@ -50,15 +50,22 @@ pub struct Block2 {
     pub j: [[f64; 2]; 2],
 }
 
-/// ROS2's step-size law for its order-2 estimate: h ← 0.9 E^{−1/2} h (as 0.9 / √E) within
-/// [0.2, 5] after an accepted step and at least 0.1 after a rejected one; PI exponents
-/// ki = 0.7/2, kp = 0.4/2.
+/// ROS2's step-size law for its order-2 estimate: h ← 0.9 / √E h within [0.2, 5] after an
+/// accepted step (5 at E = 0) and at least 0.1 after a rejected one; PI exponents ki = 0.7/2,
+/// kp = 0.4/2.
 pub const ROS2_LAW: ControlLaw = ControlLaw {
     safety: 0.9,
     root: Root::Sqrt,
-    grow: [0.2, 5.0],
-    shrink_min: 0.1,
-    shrink_floor_ratio: f64::INFINITY,
+    grow: Branch {
+        bounds: [0.2, 5.0],
+        ratio: 0.0,
+        fixed: 5.0,
+    },
+    shrink: Branch {
+        bounds: [0.1, f64::INFINITY],
+        ratio: f64::INFINITY,
+        fixed: 0.1,
+    },
     pi: Some([0.35, 0.2]),
 };
 

@@ -13,8 +13,8 @@ use rayon::prelude::*;
 use serde_json::json;
 
 use crate::cells::Cells;
-use crate::config::{Config, format_time};
 use crate::config::IceSmoothing;
+use crate::config::{Config, format_time};
 use crate::dynamics::{CellSystem, Dynamics, shepard_at};
 use crate::geo::domain;
 use crate::integrate::{IntegrateError, Integrator, OdeSystem, StepOptions, StepStats};
