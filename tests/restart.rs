@@ -55,29 +55,27 @@ fn json(path: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
 }
 
-/// 20 days straight (writing a checkpoint at day 10), then 10 days from that checkpoint: the
-/// same trajectories, bit for bit, and the same budget and counts. With the growth table and the
-/// conserving Voronoi reset, so growth, merging, creation and the area reset all take part.
-#[test]
-fn a_restart_reproduces_the_straight_run_bit_for_bit() {
-    let mut cfg = scenario::load(
-        "arctic-2024",
-        &[
-            "thermo.sources=\"growth-table\"".into(),
-            "cells.areas=\"voronoi-conserving\"".into(),
-        ],
-    )
-    .unwrap();
-    cfg.set_days(20.0).unwrap();
-    let (a, b) = (dir("straight"), dir("restarted"));
+/// `days` straight (writing a checkpoint halfway), then the second half from that checkpoint:
+/// the same trajectories, bit for bit, and the same budget and counts.
+fn assert_a_restart_reproduces_the_straight_run(
+    mut cfg: sphice::config::Config,
+    days: f64,
+    name: &str,
+) {
+    cfg.set_days(days).unwrap();
+    let half = 0.5 * days * 86_400.0;
+    let (a, b) = (
+        dir(&format!("{name}-straight")),
+        dir(&format!("{name}-restarted")),
+    );
     let opts = RunOptions {
-        checkpoint_every_s: Some(10.0 * 86_400.0),
+        checkpoint_every_s: Some(half),
         ..Default::default()
     };
     run_to_dir_with(RunFrom::Start(cfg), &a, "test", &mut [], &opts).unwrap();
-    let ck_path = a.join(Checkpoint::file_name(10.0 * 86_400.0));
+    let ck_path = a.join(Checkpoint::file_name(half));
     let ck = Checkpoint::read(&ck_path).unwrap();
-    assert_eq!(ck.t, 10.0 * 86_400.0);
+    assert_eq!(ck.t, half);
     run_to_dir_with(
         RunFrom::Checkpoint(Box::new(ck)),
         &b,
@@ -90,9 +88,10 @@ fn a_restart_reproduces_the_straight_run_bit_for_bit() {
         Trajectories::read(&a.join("trajectories.nc")).unwrap(),
         Trajectories::read(&b.join("trajectories.nc")).unwrap(),
     );
-    assert_eq!(tb.times_s.len(), 21, "day 10 to day 20, half-daily");
+    let outputs = (days + 1.0) as usize;
+    assert_eq!(tb.times_s.len(), outputs, "the second half, half-daily");
     let n = assert_same_records(&ta, &tb);
-    assert!(n > 21 * 600, "{n} records compared");
+    assert!(n > outputs * 600, "{n} records compared");
     let (ja, jb) = (json(&a.join("run.json")), json(&b.join("run.json")));
     for key in [
         "substeps_accepted",
@@ -114,6 +113,30 @@ fn a_restart_reproduces_the_straight_run_bit_for_bit() {
     );
     std::fs::remove_dir_all(&a).ok();
     std::fs::remove_dir_all(&b).ok();
+}
+
+/// 20 days straight (writing a checkpoint at day 10), then 10 days from that checkpoint: the
+/// same trajectories, bit for bit, and the same budget and counts. With the growth table and the
+/// conserving Voronoi reset, so growth, merging, creation and the area reset all take part.
+#[test]
+fn a_restart_reproduces_the_straight_run_bit_for_bit() {
+    let cfg = scenario::load(
+        "arctic-2024",
+        &[
+            "thermo.sources=\"growth-table\"".into(),
+            "cells.areas=\"voronoi-conserving\"".into(),
+        ],
+    )
+    .unwrap();
+    assert_a_restart_reproduces_the_straight_run(cfg, 20.0, "rkf45");
+}
+
+/// The same with RKC, whose checkpoint also holds the spectral direction that warm-starts its
+/// next spectral-radius estimate: 4 days, restarted at day 2.
+#[test]
+fn an_rkc_restart_reproduces_the_straight_run_bit_for_bit() {
+    let cfg = scenario::load("arctic-2024", &["time.integrator=\"rkc\"".into()]).unwrap();
+    assert_a_restart_reproduces_the_straight_run(cfg, 4.0, "rkc");
 }
 
 /// SIGINT to a running `sphice run`: it finishes the full step, writes a checkpoint and valid
