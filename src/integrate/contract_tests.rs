@@ -73,25 +73,6 @@ fn driver<T: Case>(opts: StepOptions) -> Adaptive<T> {
     Adaptive::new(T::make(), opts)
 }
 
-/// `n` equal steps from (0, y0) to `tend` through the stepper's hooks, without error control;
-/// the final state.
-fn fixed_steps<T: Case>(sys: &dyn OdeSystem, y0: f64, tend: f64, n: usize) -> f64 {
-    let mut st = T::make();
-    let h = tend / n as f64;
-    let (mut y, tol) = ([y0], [1.0]);
-    st.resize(1);
-    st.begin();
-    for i in 0..n {
-        let t = i as f64 * h;
-        st.start(sys, t, &y);
-        assert_eq!(st.limit(sys, t, &y, &tol, h).0, h, "no stability cap here");
-        st.attempt(sys, t, h, &y, &tol).unwrap();
-        y.copy_from_slice(st.candidate());
-        st.accepted();
-    }
-    y[0]
-}
-
 /// Fixed steps converge at the stepper's order on a forced linear and a nonlinear problem,
 /// within 8 % of it (RKF45: 4.6–5.4).
 fn converges_at_its_order<T: Case>() {
@@ -107,7 +88,7 @@ fn converges_at_its_order<T: Case>() {
     for (sys, y0, tend, exact, n) in problems {
         let errs: Vec<f64> = [n, 2 * n, 4 * n, 8 * n]
             .iter()
-            .map(|&n| (fixed_steps::<T>(sys, y0, tend, n) - exact).abs())
+            .map(|&n| (fixed_steps(&mut T::make(), sys, &[y0], tend, n)[0] - exact).abs())
             .collect();
         let orders: Vec<f64> = errs.windows(2).map(|w| order(w[0], w[1])).collect();
         eprintln!("errors {errs:?}, orders {orders:.3?}");

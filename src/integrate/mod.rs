@@ -126,7 +126,7 @@ pub trait Stepper {
     }
 
     /// Try one step of size `h` from (t, y): leave the candidate in [`Stepper::candidate`]
-    /// and report its error ratio max_j |err_j| / tol_j (see [`error_ratio`]), or `None` if
+    /// and report its error ratio max_j |err_j| / tol_j (see [`Trial::of`]), or `None` if
     /// no candidate can be formed (the driver then rejects with a non-finite ratio).
     fn attempt<S: OdeSystem + ?Sized>(
         &mut self,
@@ -167,6 +167,38 @@ pub struct Trial {
     pub finite: bool,
     /// F evaluations the attempt took.
     pub evals: u64,
+}
+
+impl Trial {
+    /// The trial of candidate `stage` whose component j has the error estimate `err(j)`, after
+    /// `evals` evaluations: the error ratio E = max_j |err(j)| / tol_j, its worst component,
+    /// and whether every error and candidate component is finite (if not, E = ∞ and the first
+    /// bad component).
+    pub fn of(tol: &[f64], stage: &[f64], evals: u64, err: impl Fn(usize) -> f64) -> Trial {
+        let (mut e_ratio, mut worst) = (0.0f64, 0);
+        for (j, &tol_j) in tol.iter().enumerate() {
+            let e = err(j);
+            if !e.is_finite() || !stage[j].is_finite() {
+                return Trial {
+                    e_ratio: f64::INFINITY,
+                    worst: j,
+                    finite: false,
+                    evals,
+                };
+            }
+            let r = e.abs() / tol_j;
+            if r > e_ratio {
+                e_ratio = r;
+                worst = j;
+            }
+        }
+        Trial {
+            e_ratio,
+            worst,
+            finite: true,
+            evals,
+        }
+    }
 }
 
 /// Options of the [`Adaptive`] driver, whatever the stepper.
@@ -528,24 +560,6 @@ fn plan_step(h: f64, remaining: f64) -> (f64, bool) {
     } else {
         (h, false)
     }
-}
-
-/// The error ratio E = max_j |err(j)| / tol_j of a step, its worst component, and whether every
-/// error and new state `stage[j]` is finite (if not, E = ∞ and the first bad component).
-pub fn error_ratio(tol: &[f64], stage: &[f64], err: impl Fn(usize) -> f64) -> (f64, usize, bool) {
-    let (mut e_ratio, mut worst) = (0.0f64, 0);
-    for (j, &tol_j) in tol.iter().enumerate() {
-        let e = err(j);
-        if !e.is_finite() || !stage[j].is_finite() {
-            return (f64::INFINITY, j, false);
-        }
-        let r = e.abs() / tol_j;
-        if r > e_ratio {
-            e_ratio = r;
-            worst = j;
-        }
-    }
-    (e_ratio, worst, true)
 }
 
 /// The failure of a rejected step whose next size `h_new` fell below `h_min`.

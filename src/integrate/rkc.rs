@@ -22,7 +22,7 @@
 //! The spectral direction of the last estimate warm-starts the next one, across calls too: it
 //! is the stepper's [`Stepper::memory`], so a checkpoint saves it.
 
-use super::{Branch, ControlLaw, OdeSystem, Root, Stepper, Trial, error_ratio};
+use super::{Branch, ControlLaw, OdeSystem, Root, Stepper, Trial};
 
 /// Safety factor applied to the spectral-radius estimate when choosing stages.
 const RHO_SAFETY: f64 = 1.2;
@@ -449,15 +449,9 @@ impl Stepper for Rkc {
         self.stages(sys, t, h, s, y);
         self.last_stages = s;
         sys.rhs(t + h, &self.ym1, &mut self.fj);
-        let (e_ratio, worst, finite) = error_ratio(tol, &self.ym1, |j| {
+        Some(Trial::of(tol, &self.ym1, s as u64, |j| {
             (12.0 * (y[j] - self.ym1[j]) + 6.0 * h * (self.f0[j] + self.fj[j])) / 15.0
-        });
-        Some(Trial {
-            e_ratio,
-            worst,
-            finite,
-            evals: s as u64,
-        })
+        }))
     }
 
     fn candidate(&self) -> &[f64] {

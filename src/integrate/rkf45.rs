@@ -8,7 +8,7 @@
 //! *absolute* tolerances. F(t, y) at the start of a step is reused after a rejection, so a
 //! rejected attempt costs five evaluations and an accepted one six.
 
-use super::{Branch, ControlLaw, OdeSystem, Root, Stepper, Trial, error_ratio};
+use super::{Branch, ControlLaw, OdeSystem, Root, Stepper, Trial};
 
 // Fehlberg (1969) tableau.
 const C2: f64 = 1.0 / 4.0;
@@ -177,13 +177,7 @@ impl Stepper for Rkf45 {
         tol: &[f64],
     ) -> Option<Trial> {
         self.stages(sys, t, h, y);
-        let (e_ratio, worst, finite) = error_ratio(tol, &self.stage, |j| self.err_component(h, j));
-        Some(Trial {
-            e_ratio,
-            worst,
-            finite,
-            evals: 5,
-        })
+        Some(Trial::of(tol, &self.stage, 5, |j| self.err_component(h, j)))
     }
 
     fn candidate(&self) -> &[f64] {

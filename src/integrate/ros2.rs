@@ -35,7 +35,7 @@
 //!
 //! [`super::StepControl`] is the driver's; the error estimate is of order k = 2.
 
-use super::{Branch, ControlLaw, OdeSystem, Root, Stepper, Trial, error_ratio};
+use super::{Branch, ControlLaw, OdeSystem, Root, Stepper, Trial};
 
 /// γ = 1 + 1/√2 of ROS2.
 pub const GAMMA: f64 = 1.0 + std::f64::consts::FRAC_1_SQRT_2;
@@ -148,31 +148,6 @@ impl Ros2 {
             *k2 = 0.5 * h * (k1 + *k2);
         }
     }
-
-    /// Take one step of size `h` from (t, y) without error control: `y` is replaced by the
-    /// second-order solution and `err` receives the error estimate. Two evaluations of F.
-    ///
-    /// # Panics
-    /// If `sys.len()`, `y.len()` and `err.len()` disagree.
-    pub fn step_fixed<S: OdeSystem + ?Sized>(
-        &mut self,
-        sys: &S,
-        t: f64,
-        h: f64,
-        y: &mut [f64],
-        err: &mut [f64],
-    ) {
-        let n = sys.len();
-        assert!(
-            y.len() == n && err.len() == n,
-            "step_fixed: dimension mismatch"
-        );
-        self.resize(n);
-        self.linearise(sys, t, y);
-        self.step(sys, t, h, y);
-        err.copy_from_slice(&self.k2);
-        y.copy_from_slice(&self.stage);
-    }
 }
 
 impl Stepper for Ros2 {
@@ -206,13 +181,7 @@ impl Stepper for Ros2 {
         tol: &[f64],
     ) -> Option<Trial> {
         self.step(sys, t, h, y);
-        let (e_ratio, worst, finite) = error_ratio(tol, &self.stage, |j| self.k2[j]);
-        Some(Trial {
-            e_ratio,
-            worst,
-            finite,
-            evals: 1,
-        })
+        Some(Trial::of(tol, &self.stage, 1, |j| self.k2[j]))
     }
 
     fn candidate(&self) -> &[f64] {
@@ -222,7 +191,7 @@ impl Stepper for Ros2 {
 
 #[cfg(test)]
 mod tests {
-    use super::super::test_systems::{Forced, Inertial, forced_exact};
+    use super::super::test_systems::{Forced, Inertial, fixed_steps, forced_exact};
     use super::super::{Adaptive, StepControl, StepOptions, StepStats};
     use super::*;
 
@@ -245,15 +214,10 @@ mod tests {
         }
     }
 
-    fn global_error(sys: &mut dyn OdeSystem, y0: &[f64], t1: f64, h: f64, exact: &[f64]) -> f64 {
-        let mut r = Ros2::new();
-        let mut y = y0.to_vec();
-        let mut err = vec![0.0; y.len()];
+    fn global_error(sys: &dyn OdeSystem, y0: &[f64], t1: f64, h: f64, exact: &[f64]) -> f64 {
         let n = (t1 / h).round() as usize;
-        for i in 0..n {
-            r.step_fixed(sys, i as f64 * h, h, &mut y, &mut err);
-        }
-        y.iter()
+        fixed_steps(&mut Ros2::new(), sys, y0, t1, n)
+            .iter()
             .zip(exact)
             .map(|(a, b)| (a - b).abs())
             .fold(0.0, f64::max)
@@ -263,17 +227,17 @@ mod tests {
     fn ros2_converges_at_second_order_with_and_without_a_jacobian() {
         // non-autonomous forcing (no Jacobian: Heun's method)
         let ex = [forced_exact(1.0, 2.0)];
-        let e1 = global_error(&mut Forced, &[1.0], 2.0, 0.02, &ex);
-        let e2 = global_error(&mut Forced, &[1.0], 2.0, 0.01, &ex);
+        let e1 = global_error(&Forced, &[1.0], 2.0, 0.02, &ex);
+        let e2 = global_error(&Forced, &[1.0], 2.0, 0.01, &ex);
         let order = (e1 / e2).log2();
         assert!((order - 2.0).abs() < 0.1, "order {order} ({e1:e}, {e2:e})");
         // the inertial oscillation with its friction block
         let s0 = [0.0, 0.0, 0.1, 0.0];
-        let mut sys = InertialJ(Inertial::new());
+        let sys = InertialJ(Inertial::new());
         let ex = sys.0.exact(s0, 43200.0);
         let (e1, e2) = (
-            global_error(&mut sys, &s0, 43200.0, 600.0, &ex),
-            global_error(&mut sys, &s0, 43200.0, 300.0, &ex),
+            global_error(&sys, &s0, 43200.0, 600.0, &ex),
+            global_error(&sys, &s0, 43200.0, 300.0, &ex),
         );
         let order = (e1 / e2).log2();
         assert!((order - 2.0).abs() < 0.15, "order {order} ({e1:e}, {e2:e})");

@@ -30,6 +30,30 @@ pub fn run_inertial_with<T: Stepper>(
     (ex_err, eu_err, stats)
 }
 
+/// `n` equal steps of `st` from (0, y0) to `tend` through its [`Stepper`] hooks, without error
+/// control; the final state.
+pub fn fixed_steps<T: Stepper>(
+    st: &mut T,
+    sys: &dyn OdeSystem,
+    y0: &[f64],
+    tend: f64,
+    n: usize,
+) -> Vec<f64> {
+    let h = tend / n as f64;
+    let (mut y, tol) = (y0.to_vec(), vec![1.0; y0.len()]);
+    st.resize(y.len());
+    st.begin();
+    for i in 0..n {
+        let t = i as f64 * h;
+        st.start(sys, t, &y);
+        assert_eq!(st.limit(sys, t, &y, &tol, h).0, h, "no stability cap here");
+        st.attempt(sys, t, h, &y, &tol).unwrap();
+        y.copy_from_slice(st.candidate());
+        st.accepted();
+    }
+    y
+}
+
 /// The exact solution of [`Forced`] from y(0) = y0.
 pub fn forced_exact(y0: f64, t: f64) -> f64 {
     (y0 + 0.5) * (-t).exp() + 0.5 * (t.sin() - t.cos())
