@@ -63,8 +63,5 @@ pub mod sweep;
 pub mod thermo;
 pub mod validate;
 
-/// [`base::numeric`] at its former path, which the integrators still use.
-pub use base::numeric;
-
 /// The crate version, recorded in every output.
 pub const VERSION: &str = env!("CARGO_PKG_VERSION");

@@ -9,8 +9,9 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use common::{clean, config, json, run_into, trajectories};
+use common::json;
 use sphice::io::trajectories::Trajectories;
+use sphice::scenario;
 use sphice::simulation::checkpoint::Checkpoint;
 use sphice::simulation::{RunFrom, RunOptions, run_to_dir, run_to_dir_with};
 
@@ -51,28 +52,27 @@ fn assert_same_records(a: &Trajectories, b: &Trajectories) -> usize {
     compared
 }
 
-/// 20 days straight (writing a checkpoint at day 10), then 10 days from that checkpoint: the
-/// same trajectories, bit for bit, and the same budget and counts. With the growth table and the
-/// conserving Voronoi reset, so growth, merging, creation and the area reset all take part.
-#[test]
-fn a_restart_reproduces_the_straight_run_bit_for_bit() {
-    let cfg = config(
-        "arctic-2024",
-        &[
-            "thermo.sources=\"growth-table\"",
-            "cells.areas=\"voronoi-conserving\"",
-        ],
-        20.0,
+/// `days` straight (writing a checkpoint halfway), then the second half from that checkpoint:
+/// the same trajectories, bit for bit, and the same budget and counts.
+fn assert_a_restart_reproduces_the_straight_run(
+    mut cfg: sphice::config::Config,
+    days: f64,
+    name: &str,
+) {
+    cfg.set_days(days).unwrap();
+    let half = 0.5 * days * 86_400.0;
+    let (a, b) = (
+        dir(&format!("{name}-straight")),
+        dir(&format!("{name}-restarted")),
     );
-    let (a, b) = (dir("straight"), dir("restarted"));
     let opts = RunOptions {
-        checkpoint_every_s: Some(10.0 * 86_400.0),
+        checkpoint_every_s: Some(half),
         ..Default::default()
     };
     run_to_dir_with(RunFrom::Start(cfg), &a, "test", &mut [], &opts).unwrap();
-    let ck_path = a.join(Checkpoint::file_name(10.0 * 86_400.0));
+    let ck_path = a.join(Checkpoint::file_name(half));
     let ck = Checkpoint::read(&ck_path).unwrap();
-    assert_eq!(ck.t, 10.0 * 86_400.0);
+    assert_eq!(ck.t, half);
     run_to_dir_with(
         RunFrom::Checkpoint(Box::new(ck)),
         &b,
@@ -81,10 +81,14 @@ fn a_restart_reproduces_the_straight_run_bit_for_bit() {
         &RunOptions::default(),
     )
     .unwrap();
-    let (ta, tb) = (trajectories(&a), trajectories(&b));
-    assert_eq!(tb.times_s.len(), 21, "day 10 to day 20, half-daily");
+    let (ta, tb) = (
+        Trajectories::read(&a.join("trajectories.nc")).unwrap(),
+        Trajectories::read(&b.join("trajectories.nc")).unwrap(),
+    );
+    let outputs = (days + 1.0) as usize;
+    assert_eq!(tb.times_s.len(), outputs, "the second half, half-daily");
     let n = assert_same_records(&ta, &tb);
-    assert!(n > 21 * 600, "{n} records compared");
+    assert!(n > outputs * 600, "{n} records compared");
     let (ja, jb) = (json(&a.join("run.json")), json(&b.join("run.json")));
     for key in [
         "substeps_accepted",
@@ -104,8 +108,32 @@ fn a_restart_reproduces_the_straight_run_bit_for_bit() {
         std::fs::read_to_string(a.join("budget.csv")).unwrap(),
         std::fs::read_to_string(b.join("budget.csv")).unwrap()
     );
-    clean(&a);
-    clean(&b);
+    std::fs::remove_dir_all(&a).ok();
+    std::fs::remove_dir_all(&b).ok();
+}
+
+/// 20 days straight (writing a checkpoint at day 10), then 10 days from that checkpoint: the
+/// same trajectories, bit for bit, and the same budget and counts. With the growth table and the
+/// conserving Voronoi reset, so growth, merging, creation and the area reset all take part.
+#[test]
+fn a_restart_reproduces_the_straight_run_bit_for_bit() {
+    let cfg = scenario::read(
+        "arctic-2024",
+        &[
+            "thermo.sources=\"growth-table\"".into(),
+            "cells.areas=\"voronoi-conserving\"".into(),
+        ],
+    )
+    .unwrap();
+    assert_a_restart_reproduces_the_straight_run(cfg, 20.0, "rkf45");
+}
+
+/// The same with RKC, whose checkpoint also holds the spectral direction that warm-starts its
+/// next spectral-radius estimate: 4 days, restarted at day 2.
+#[test]
+fn an_rkc_restart_reproduces_the_straight_run_bit_for_bit() {
+    let cfg = scenario::read("arctic-2024", &["time.integrator=\"rkc\"".into()]).unwrap();
+    assert_a_restart_reproduces_the_straight_run(cfg, 4.0, "rkc");
 }
 
 /// SIGINT to a running `sphice run`: it finishes the full step, writes a checkpoint and valid
@@ -156,7 +184,7 @@ fn sigint_saves_a_checkpoint_and_the_resumed_run_ends_in_the_same_state() {
     let ck = b.join(Checkpoint::file_name(day * 86_400.0));
     assert!(ck.exists(), "{}", ck.display());
     // the interrupted run's outputs are valid files
-    let partial = trajectories(&b);
+    let partial = Trajectories::read(&b.join("trajectories.nc")).unwrap();
     assert_eq!(*partial.times_s.last().unwrap(), day * 86_400.0);
     let resumed = Command::new(exe)
         .args(["run", "--restart", &ck.display().to_string()])
@@ -168,12 +196,17 @@ fn sigint_saves_a_checkpoint_and_the_resumed_run_ends_in_the_same_state() {
         String::from_utf8_lossy(&resumed.stderr)
     );
     assert_eq!(json(&b.join("run.json"))["status"], "complete");
-    run_into(config("arctic-2024", &[], 12.0), &a);
-    let (ta, tb) = (trajectories(&a), trajectories(&b));
+    let mut cfg = scenario::read("arctic-2024", &[]).unwrap();
+    cfg.set_days(12.0).unwrap();
+    run_to_dir(cfg, &a, "test", &mut []).unwrap();
+    let (ta, tb) = (
+        Trajectories::read(&a.join("trajectories.nc")).unwrap(),
+        Trajectories::read(&b.join("trajectories.nc")).unwrap(),
+    );
     assert_eq!(*tb.times_s.last().unwrap(), 12.0 * 86_400.0);
     assert!(assert_same_records(&ta, &tb) > 0);
-    clean(&a);
-    clean(&b);
+    std::fs::remove_dir_all(&a).ok();
+    std::fs::remove_dir_all(&b).ok();
 }
 
 /// A 400 m/s wind: within the first full step the free-drift patch passes 2 m/s. The run stops
@@ -181,8 +214,10 @@ fn sigint_saves_a_checkpoint_and_the_resumed_run_ends_in_the_same_state() {
 /// writes `crash-state.nc`, and leaves no `run.json`.
 #[test]
 fn the_watchdog_names_the_runaway_cell_and_its_force() {
-    let cfg = config("free-drift", &["wind.u_ms=400.0"], 2.0);
+    let mut cfg = scenario::read("free-drift", &["wind.u_ms=400.0".into()]).unwrap();
+    cfg.set_days(2.0).unwrap();
     let d = dir("watchdog");
+    std::fs::create_dir_all(&d).unwrap();
     std::fs::write(d.join("run.json"), "{\"status\": \"complete\"}").unwrap();
     let e = run_to_dir(cfg, &d, "test", &mut []).unwrap_err();
     let msg = format!("{e:#}");
@@ -198,5 +233,5 @@ fn the_watchdog_names_the_runaway_cell_and_its_force() {
     let crash = Trajectories::read(&d.join("crash-state.nc")).unwrap();
     assert_eq!(crash.times_s.len(), 1);
     assert_eq!(crash.ids.len(), 900);
-    clean(&d);
+    std::fs::remove_dir_all(&d).ok();
 }
