@@ -116,9 +116,9 @@ fn crate_refs(line: &str) -> Vec<String> {
         if before.is_some_and(|c| c.is_ascii_alphanumeric() || c == '_') {
             continue; // e.g. `sphice_crate::`
         }
-        if rest.starts_with('{') {
+        if let Some(list) = rest.strip_prefix('{') {
             // `use crate::{a::x, b::y}`: the first segment of every comma-separated path.
-            let body = rest[1..].split('}').next().unwrap_or("");
+            let body = list.split('}').next().unwrap_or("");
             for part in body.split(',') {
                 let name: String = part
                     .trim()
