@@ -9,11 +9,15 @@ use std::num::NonZero;
 
 use kiddo::{ImmutableKdTree, SquaredEuclidean};
 
+pub mod consistent;
 mod options;
+pub mod wendland;
 
+pub use consistent::{ConsistentOperator, Evaluation, MIN_EIGENVALUE, SymTensor};
 pub use options::{
     AdvectKind, IceSmoothing, KernelKind, SphConfig, StressInterpolation, StressRefKind,
 };
+pub use wendland::Wendland;
 
 /// A radially symmetric SPH kernel of unit area.
 pub trait Kernel: Sync + Send {
