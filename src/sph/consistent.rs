@@ -332,5 +332,386 @@ fn invert_guarded(m: SymTensor) -> (SymTensor, bool) {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::rheology::{PressureKind, Rheology, StrainRate, ViscousPlastic};
     use crate::sph::Wendland;
+
+    /// Seeded uniform numbers (SplitMix64 steps), so the tests need no crate.
+    struct Rng(u64);
+
+    impl Rng {
+        /// A number in [lo, hi).
+        fn range(&mut self, lo: f64, hi: f64) -> f64 {
+            self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+            let mut z = self.0;
+            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+            let unit = ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64;
+            lo + (hi - lo) * unit
+        }
+    }
+
+    /// Lattice spacing Δx, m, and the support radius r_s = 3Δx (about 28 neighbours inside).
+    const DX: f64 = 25e3;
+    const RS: f64 = 3.0 * DX;
+
+    /// Particles of one test: positions, volumes.
+    struct Cloud {
+        x: Vec<f64>,
+        y: Vec<f64>,
+        vol: Vec<f64>,
+    }
+
+    impl Cloud {
+        /// An n×n lattice of spacing Δx in the Arctic plane (origin at (−2000, 1500) km),
+        /// every point moved by up to ±0.3Δx in x and y, areas 0.5–1.5 Δx².
+        fn jittered(n: usize, rng: &mut Rng) -> Cloud {
+            let mut c = Cloud {
+                x: vec![],
+                y: vec![],
+                vol: vec![],
+            };
+            for j in 0..n {
+                for i in 0..n {
+                    c.x.push(-2.0e6 + DX * (i as f64 + rng.range(-0.3, 0.3)));
+                    c.y.push(1.5e6 + DX * (j as f64 + rng.range(-0.3, 0.3)));
+                    c.vol.push(DX * DX * rng.range(0.5, 1.5));
+                }
+            }
+            c
+        }
+
+        fn push(&mut self, x: f64, y: f64) {
+            self.x.push(x);
+            self.y.push(y);
+            self.vol.push(DX * DX);
+        }
+
+        fn op(&self) -> ConsistentOperator {
+            ConsistentOperator::new(&Wendland::new(RS), RS, &self.x, &self.y, &self.vol)
+        }
+
+        fn len(&self) -> usize {
+            self.x.len()
+        }
+    }
+
+    fn random_stress(n: usize, scale: f64, rng: &mut Rng) -> Vec<SymTensor> {
+        (0..n)
+            .map(|_| SymTensor {
+                xx: scale * rng.range(-1.0, 1.0),
+                yy: scale * rng.range(-1.0, 1.0),
+                xy: scale * rng.range(-1.0, 1.0),
+            })
+            .collect()
+    }
+
+    fn random_field(n: usize, scale: f64, rng: &mut Rng) -> Vec<f64> {
+        (0..n).map(|_| scale * rng.range(-1.0, 1.0)).collect()
+    }
+
+    /// Σ_k u_k · f_k, and Σ_i V_i σ_i : ε̇_i with Σ_i |V_i σ_i : ε̇_i| (its scale).
+    fn powers(
+        u: &[f64],
+        v: &[f64],
+        vol: &[f64],
+        s: &[SymTensor],
+        ev: &Evaluation,
+    ) -> (f64, f64, f64) {
+        let uf: f64 = (0..u.len())
+            .map(|k| u[k] * ev.force[k][0] + v[k] * ev.force[k][1])
+            .sum();
+        let terms: Vec<f64> = (0..u.len())
+            .map(|i| vol[i] * s[i].ddot(ev.strain[i]))
+            .collect();
+        (uf, terms.iter().sum(), terms.iter().map(|t| t.abs()).sum())
+    }
+
+    /// u = a + B x on a jittered 20×20 lattice: ε̇_i = sym B to 1e-10 relative at every
+    /// corrected particle, edges and corners included (measured worst 3e-14). Every lattice
+    /// particle is corrected; an isolated particle and a collinear pair far off fall back to
+    /// the uncorrected gradient. The neighbour lists are every particle within r_s (checked by
+    /// brute force).
+    #[test]
+    fn linear_velocity_gives_exact_strain_rates() {
+        let mut rng = Rng(11);
+        let mut c = Cloud::jittered(20, &mut rng);
+        let n_lattice = c.len();
+        c.push(0.0, 0.0); // isolated
+        c.push(1.0e6, 0.0); // a pair: neighbours on one line only
+        c.push(1.0e6 + DX, 0.0);
+        let op = c.op();
+        let (a, b) = ([0.1, -0.05], [[3e-7, -2e-7], [5e-7, -4e-7]]);
+        let u: Vec<f64> = (0..c.len())
+            .map(|i| a[0] + b[0][0] * c.x[i] + b[0][1] * c.y[i])
+            .collect();
+        let v: Vec<f64> = (0..c.len())
+            .map(|i| a[1] + b[1][0] * c.x[i] + b[1][1] * c.y[i])
+            .collect();
+        let want = SymTensor {
+            xx: b[0][0],
+            yy: b[1][1],
+            xy: 0.5 * (b[0][1] + b[1][0]),
+        };
+        let norm = want.ddot(want).sqrt();
+        let e = op.strain_rates(&u, &v);
+        let mut worst: f64 = 0.0;
+        for i in 0..c.len() {
+            assert_eq!(op.is_corrected(i), i < n_lattice, "particle {i}");
+            // the radius query against brute force
+            let brute: Vec<u32> = (0..c.len())
+                .filter(|&j| {
+                    j != i && (c.x[i] - c.x[j]).powi(2) + (c.y[i] - c.y[j]).powi(2) <= RS * RS
+                })
+                .map(|j| j as u32)
+                .collect();
+            assert_eq!(op.neighbours(i), &brute[..], "particle {i}");
+            if op.is_corrected(i) {
+                let d = SymTensor {
+                    xx: e[i].xx - want.xx,
+                    yy: e[i].yy - want.yy,
+                    xy: e[i].xy - want.xy,
+                };
+                worst = worst.max(d.ddot(d).sqrt() / norm);
+            }
+        }
+        eprintln!("linear strain rates: worst relative error {worst:.1e}");
+        assert!(worst <= 1e-10, "{worst:e}");
+        // the isolated particle has no neighbours and no strain rate
+        assert!(op.neighbours(n_lattice).is_empty());
+        assert_eq!(e[n_lattice], SymTensor::default());
+    }
+
+    /// Σ_k f_k = 0 to 1e-12 of Σ_k |f_k| for random u and random symmetric σ, on three clouds
+    /// (with the uncorrected fall-back particles in); the total torque about the centroid
+    /// vanishes to 1e-10 of Σ |x_k − x̄||f_k| where every particle is corrected (rigid
+    /// rotation has ε̇ = 0 exactly, so its power, the torque, is zero).
+    #[test]
+    fn forces_conserve_momentum_and_angular_momentum() {
+        let mut rng = Rng(5);
+        for (case, extras) in [(0, true), (1, false), (2, false)] {
+            let mut c = Cloud::jittered(15 + 3 * case, &mut rng);
+            if extras {
+                c.push(0.0, 0.0);
+                c.push(1.0e6, 0.0);
+                c.push(1.0e6 + DX, 0.0);
+            }
+            let op = c.op();
+            let n = c.len();
+            let s = random_stress(n, 2e4, &mut rng);
+            let (u, v) = (
+                random_field(n, 0.2, &mut rng),
+                random_field(n, 0.2, &mut rng),
+            );
+            let f = op.evaluate(&u, &v, &s).force;
+            let (sx, sy) = f
+                .iter()
+                .fold((0.0, 0.0), |(a, b), fk| (a + fk[0], b + fk[1]));
+            let mag: f64 = f.iter().map(|fk| fk[0].hypot(fk[1])).sum();
+            let rel = sx.hypot(sy) / mag;
+            eprintln!("case {case}: |Σf| / Σ|f| = {rel:.1e}");
+            assert!(rel <= 1e-12, "case {case}: {rel:e}");
+            if !extras {
+                let xm = c.x.iter().sum::<f64>() / n as f64;
+                let ym = c.y.iter().sum::<f64>() / n as f64;
+                let (mut torque, mut tmag) = (0.0, 0.0);
+                for k in 0..n {
+                    let (rx, ry) = (c.x[k] - xm, c.y[k] - ym);
+                    torque += rx * f[k][1] - ry * f[k][0];
+                    tmag += rx.hypot(ry) * f[k][0].hypot(f[k][1]);
+                }
+                eprintln!(
+                    "case {case}: |torque| / Σ|r||f| = {:.1e}",
+                    torque.abs() / tmag
+                );
+                assert!(torque.abs() <= 1e-10 * tmag, "case {case}: {torque:e}");
+            }
+        }
+    }
+
+    /// Σ_k u_k · f_k = −Σ_i V_i σ_i : ε̇_i for random u and σ, to 1e-12 of Σ_i |V_i σ_i : ε̇_i|,
+    /// on ten clouds (fall-back particles included); and `strain_rates` and `forces` alone give
+    /// `evaluate`'s numbers bit for bit.
+    #[test]
+    fn force_is_the_negative_adjoint_of_the_strain_rate() {
+        let mut rng = Rng(23);
+        for case in 0..10 {
+            let mut c = Cloud::jittered(12, &mut rng);
+            c.push(0.0, 0.0);
+            c.push(1.0e6, 0.0);
+            c.push(1.0e6 + DX, 0.0);
+            let op = c.op();
+            let n = c.len();
+            let s = random_stress(n, 3e4, &mut rng);
+            let (u, v) = (
+                random_field(n, 0.3, &mut rng),
+                random_field(n, 0.3, &mut rng),
+            );
+            let ev = op.evaluate(&u, &v, &s);
+            assert_eq!(ev.strain, op.strain_rates(&u, &v));
+            assert_eq!(ev.force, op.forces(&s));
+            let (uf, p, scale) = powers(&u, &v, &c.vol, &s, &ev);
+            let rel = (uf + p).abs() / scale;
+            assert!(
+                rel <= 1e-12,
+                "case {case}: Σu·f = {uf:e}, P = {p:e}, rel {rel:e}"
+            );
+        }
+    }
+
+    /// Physics defaults with the given pressure term.
+    fn vp(pressure: PressureKind) -> ViscousPlastic {
+        ViscousPlastic {
+            pressure,
+            ..crate::config::PhysicsConfig::default().viscous_plastic()
+        }
+    }
+
+    fn vp_stresses(law: &ViscousPlastic, e: &[SymTensor], h: &[f64], a: &[f64]) -> Vec<SymTensor> {
+        e.iter()
+            .zip(h.iter().zip(a))
+            .map(|(e, (&h, &a))| {
+                let s = law.stress(
+                    StrainRate {
+                        xx: e.xx,
+                        yy: e.yy,
+                        xy: e.xy,
+                    },
+                    h,
+                    a,
+                );
+                SymTensor {
+                    xx: s.xx,
+                    yy: s.yy,
+                    xy: s.xy,
+                }
+            })
+            .collect()
+    }
+
+    /// With the viscous-plastic law and the replacement pressure (the crate's
+    /// `PressureKind::Replacement`, P_r = min(2Δζ, P)), σ : ε̇ = ζΔ² − P_r D/2 ≥ ζΔ(Δ − |D|) ≥ 0
+    /// at every particle, so the stress power Σ_k u_k · f_k = −Σ V σ : ε̇ is ≤ 0. Checked on 200
+    /// random cases: a jittered 10×10 cloud whose first row is fixed (u = 0, stress from the
+    /// same law at its own ε̇), h in 0.2–4 m and A in 0.5–1 at random per particle, and random
+    /// velocities of 10⁻⁷–10⁻¹ m/s (strain rates from well inside the viscous regime, Δ < Δ_min,
+    /// to fully plastic). The power is ≤ 1e-12 of Σ |V σ : ε̇| in every case.
+    ///
+    /// The paper's `hibler79` pressure (P_r = P) is not dissipative in the viscous regime:
+    /// there ζ = P/(2Δ_min) and σ : ε̇ = (P/2)(Δ²/Δ_min − D), negative for a slow divergence
+    /// (0 < D = Δ < Δ_min), where the constant pressure pushes the free edges of the pack
+    /// outward and does work; see the next test.
+    #[test]
+    fn viscous_plastic_with_replacement_pressure_only_dissipates() {
+        let law = vp(PressureKind::Replacement);
+        let mut rng = Rng(2004);
+        let mut worst = f64::NEG_INFINITY;
+        for case in 0..200 {
+            let c = Cloud::jittered(10, &mut rng);
+            let op = c.op();
+            let n = c.len();
+            let h: Vec<f64> = (0..n).map(|_| rng.range(0.2, 4.0)).collect();
+            let a: Vec<f64> = (0..n).map(|_| rng.range(0.5, 1.0)).collect();
+            let speed = 10f64.powf(rng.range(-7.0, -1.0));
+            let (mut u, mut v) = (
+                random_field(n, speed, &mut rng),
+                random_field(n, speed, &mut rng),
+            );
+            for k in 0..10 {
+                u[k] = 0.0;
+                v[k] = 0.0;
+            }
+            let e = op.strain_rates(&u, &v);
+            let s = vp_stresses(&law, &e, &h, &a);
+            for i in 0..n {
+                let d = s[i].ddot(e[i]);
+                assert!(
+                    d >= -1e-12 * s[i].ddot(s[i]).sqrt() * e[i].ddot(e[i]).sqrt(),
+                    "{d:e}"
+                );
+            }
+            let ev = op.evaluate(&u, &v, &s);
+            let (uf, _, scale) = powers(&u, &v, &c.vol, &s, &ev);
+            assert!(scale > 0.0);
+            worst = worst.max(uf / scale);
+            assert!(
+                uf <= 1e-12 * scale,
+                "case {case}: power {uf:e}, scale {scale:e}"
+            );
+        }
+        eprintln!("replacement pressure: largest power / scale {worst:.2e}");
+    }
+
+    /// A slow uniform divergence u = (D/2)(x − x̄), D = Δ_min/2, of a compact pack (h = 2 m,
+    /// A = 1) on a jittered 12×12 cloud: every ε̇_i is (D/2) I, so with `hibler79` each
+    /// particle has σ : ε̇ = (P/2) D (D/Δ_min − 1) < 0 and the stress power is
+    /// Σ_i V_i (P/2) D (1 − D/Δ_min) > 0 (energy gained, matched to 1e-9); with the
+    /// replacement pressure it is zero to rounding.
+    #[test]
+    fn hibler79_pressure_gains_energy_in_a_slow_divergence() {
+        let mut rng = Rng(79);
+        let c = Cloud::jittered(12, &mut rng);
+        let op = c.op();
+        let n = c.len();
+        let xm = c.x.iter().sum::<f64>() / n as f64;
+        let ym = c.y.iter().sum::<f64>() / n as f64;
+        let hib = vp(PressureKind::Hibler79);
+        let d = 0.5 * hib.delta_min;
+        let u: Vec<f64> = c.x.iter().map(|x| 0.5 * d * (x - xm)).collect();
+        let v: Vec<f64> = c.y.iter().map(|y| 0.5 * d * (y - ym)).collect();
+        let (h, a) = (vec![2.0; n], vec![1.0; n]);
+        let e = op.strain_rates(&u, &v);
+        let p = hib.strength(2.0, 1.0);
+        let want: f64 = c
+            .vol
+            .iter()
+            .map(|vi| vi * 0.5 * p * d * (1.0 - d / hib.delta_min))
+            .sum();
+        let s = vp_stresses(&hib, &e, &h, &a);
+        let (uf, _, _) = powers(&u, &v, &c.vol, &s, &op.evaluate(&u, &v, &s));
+        eprintln!("hibler79: power {uf:.6e} W, predicted {want:.6e} W");
+        assert!(
+            uf > 0.0 && (uf - want).abs() <= 1e-9 * want,
+            "{uf:e} vs {want:e}"
+        );
+        let s = vp_stresses(&vp(PressureKind::Replacement), &e, &h, &a);
+        let (uf, _, _) = powers(&u, &v, &c.vol, &s, &op.evaluate(&u, &v, &s));
+        assert!(uf.abs() <= 1e-9 * want, "replacement: {uf:e}");
+    }
+
+    /// Built and evaluated in a 1-thread and a 2-thread rayon pool, a 60×60 cloud gives the same
+    /// neighbour lists, corrections, strain rates and forces, bit for bit.
+    #[test]
+    fn results_do_not_depend_on_the_thread_count() {
+        let mut rng = Rng(3);
+        let c = Cloud::jittered(60, &mut rng);
+        let n = c.len();
+        let s = random_stress(n, 1e4, &mut rng);
+        let (u, v) = (
+            random_field(n, 0.1, &mut rng),
+            random_field(n, 0.1, &mut rng),
+        );
+        let run = |threads: usize| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap()
+                .install(|| {
+                    let op = c.op();
+                    let ev = op.evaluate(&u, &v, &s);
+                    (op, ev)
+                })
+        };
+        let (op1, ev1) = run(1);
+        let (op2, ev2) = run(2);
+        assert_eq!(op1, op2);
+        let bits = |ev: &Evaluation| -> Vec<u64> {
+            ev.strain
+                .iter()
+                .flat_map(|e| [e.xx, e.yy, e.xy])
+                .chain(ev.force.iter().flat_map(|f| *f))
+                .map(f64::to_bits)
+                .collect()
+        };
+        assert_eq!(bits(&ev1), bits(&ev2));
+    }
 }
