@@ -427,7 +427,7 @@ mod tests {
     }
 
     /// u = a + B x on a jittered 20×20 lattice: ε̇_i = sym B to 1e-10 relative at every
-    /// corrected particle, edges and corners included (measured worst 3e-14). Every lattice
+    /// corrected particle, edges and corners included (measured worst 2e-14). Every lattice
     /// particle is corrected; an isolated particle and a collinear pair far off fall back to
     /// the uncorrected gradient. The neighbour lists are every particle within r_s (checked by
     /// brute force).
@@ -483,7 +483,7 @@ mod tests {
 
     /// Σ_k f_k = 0 to 1e-12 of Σ_k |f_k| for random u and random symmetric σ, on three clouds
     /// (with the uncorrected fall-back particles in); the total torque about the centroid
-    /// vanishes to 1e-10 of Σ |x_k − x̄||f_k| where every particle is corrected (rigid
+    /// vanishes to 1e-12 of Σ |x_k − x̄||f_k| where every particle is corrected (rigid
     /// rotation has ε̇ = 0 exactly, so its power, the torque, is zero).
     #[test]
     fn forces_conserve_momentum_and_angular_momentum() {
@@ -523,7 +523,7 @@ mod tests {
                     "case {case}: |torque| / Σ|r||f| = {:.1e}",
                     torque.abs() / tmag
                 );
-                assert!(torque.abs() <= 1e-10 * tmag, "case {case}: {torque:e}");
+                assert!(torque.abs() <= 1e-12 * tmag, "case {case}: {torque:e}");
             }
         }
     }
@@ -534,6 +534,7 @@ mod tests {
     #[test]
     fn force_is_the_negative_adjoint_of_the_strain_rate() {
         let mut rng = Rng(23);
+        let mut worst: f64 = 0.0;
         for case in 0..10 {
             let mut c = Cloud::jittered(12, &mut rng);
             c.push(0.0, 0.0);
@@ -555,7 +556,9 @@ mod tests {
                 rel <= 1e-12,
                 "case {case}: Σu·f = {uf:e}, P = {p:e}, rel {rel:e}"
             );
+            worst = worst.max(rel);
         }
+        eprintln!("adjointness: worst |Σu·f + P| / Σ|Vσ:ε̇| = {worst:.1e}");
     }
 
     /// Physics defaults with the given pressure term.
@@ -589,7 +592,8 @@ mod tests {
     }
 
     /// With the viscous-plastic law and the replacement pressure (the crate's
-    /// `PressureKind::Replacement`, P_r = min(2Δζ, P)), σ : ε̇ = ζΔ² − P_r D/2 ≥ ζΔ(Δ − |D|) ≥ 0
+    /// `PressureKind::Replacement`, P_r = min(2Δζ, P), which is P Δ/max(Δ, Δ_min) where ζ is
+    /// not capped: the crate offers this form, not P Δ/(Δ + Δ_min)), σ : ε̇ = ζΔ² − P_r D/2 ≥ ζΔ(Δ − |D|) ≥ 0
     /// at every particle, so the stress power Σ_k u_k · f_k = −Σ V σ : ε̇ is ≤ 0. Checked on 200
     /// random cases: a jittered 10×10 cloud whose first row is fixed (u = 0, stress from the
     /// same law at its own ε̇), h in 0.2–4 m and A in 0.5–1 at random per particle, and random
@@ -605,6 +609,8 @@ mod tests {
         let law = vp(PressureKind::Replacement);
         let mut rng = Rng(2004);
         let mut worst = f64::NEG_INFINITY;
+        let mut min_local = f64::INFINITY;
+        let mut regimes = [0usize; 2]; // viscous, plastic particles
         for case in 0..200 {
             let c = Cloud::jittered(10, &mut rng);
             let op = c.op();
@@ -624,10 +630,17 @@ mod tests {
             let s = vp_stresses(&law, &e, &h, &a);
             for i in 0..n {
                 let d = s[i].ddot(e[i]);
-                assert!(
-                    d >= -1e-12 * s[i].ddot(s[i]).sqrt() * e[i].ddot(e[i]).sqrt(),
-                    "{d:e}"
-                );
+                let norm = s[i].ddot(s[i]).sqrt() * e[i].ddot(e[i]).sqrt();
+                assert!(d >= -1e-12 * norm, "case {case}, particle {i}: σ:ε̇ = {d:e}");
+                if norm > 0.0 {
+                    min_local = min_local.min(d / norm);
+                }
+                let delta = law.delta(StrainRate {
+                    xx: e[i].xx,
+                    yy: e[i].yy,
+                    xy: e[i].xy,
+                });
+                regimes[usize::from(delta >= law.delta_min)] += 1;
             }
             let ev = op.evaluate(&u, &v, &s);
             let (uf, _, scale) = powers(&u, &v, &c.vol, &s, &ev);
@@ -638,7 +651,11 @@ mod tests {
                 "case {case}: power {uf:e}, scale {scale:e}"
             );
         }
-        eprintln!("replacement pressure: largest power / scale {worst:.2e}");
+        eprintln!(
+            "replacement pressure: largest power / scale {worst:.2e}, smallest σ:ε̇/(|σ||ε̇|) \
+             {min_local:.2e}, viscous/plastic particles {regimes:?}"
+        );
+        assert!(regimes[0] > 1000 && regimes[1] > 1000, "{regimes:?}");
     }
 
     /// A slow uniform divergence u = (D/2)(x − x̄), D = Δ_min/2, of a compact pack (h = 2 m,
