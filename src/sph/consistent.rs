@@ -146,7 +146,7 @@ impl ConsistentOperator {
         let tree: ImmutableKdTree<f64, 2> =
             ImmutableKdTree::new_from_slice(&entries).expect("fewer than 2^32 points");
         let r2max = radius * radius;
-        let per: Vec<(Vec<(u32, [f64; 2])>, SymTensor, bool)> = (0..n)
+        let per: Vec<Row> = (0..n)
             .into_par_iter()
             .map(|i| {
                 let mut js: Vec<u32> = tree
@@ -174,7 +174,7 @@ impl ConsistentOperator {
                     })
                     .collect();
                 let (l, ok) = invert_guarded(m);
-                (pairs, l, ok)
+                Row { pairs, l, ok }
             })
             .collect();
         let mut op = ConsistentOperator {
@@ -186,7 +186,7 @@ impl ConsistentOperator {
             corrected: Vec::with_capacity(n),
         };
         op.start.push(0);
-        for (pairs, l, ok) in per {
+        for Row { pairs, l, ok } in per {
             for (j, d) in pairs {
                 op.nbr.push(j);
                 op.dw.push(d);
@@ -300,6 +300,14 @@ impl ConsistentOperator {
             [vi * f[0], vi * f[1]],
         )
     }
+}
+
+/// One particle's part of [`ConsistentOperator::new`]: its pairs (neighbour, ∇W_ij), L_i and
+/// whether L_i is corrected.
+struct Row {
+    pairs: Vec<(u32, [f64; 2])>,
+    l: SymTensor,
+    ok: bool,
 }
 
 /// M⁻¹ of a symmetric positive semi-definite M, or the identity (and `false`) where M's smaller
@@ -455,7 +463,7 @@ mod tests {
         let norm = want.ddot(want).sqrt();
         let e = op.strain_rates(&u, &v);
         let mut worst: f64 = 0.0;
-        for i in 0..c.len() {
+        for (i, ei) in e.iter().enumerate() {
             assert_eq!(op.is_corrected(i), i < n_lattice, "particle {i}");
             // the radius query against brute force
             let brute: Vec<u32> = (0..c.len())
@@ -467,9 +475,9 @@ mod tests {
             assert_eq!(op.neighbours(i), &brute[..], "particle {i}");
             if op.is_corrected(i) {
                 let d = SymTensor {
-                    xx: e[i].xx - want.xx,
-                    yy: e[i].yy - want.yy,
-                    xy: e[i].xy - want.xy,
+                    xx: ei.xx - want.xx,
+                    yy: ei.yy - want.yy,
+                    xy: ei.xy - want.xy,
                 };
                 worst = worst.max(d.ddot(d).sqrt() / norm);
             }
@@ -514,10 +522,10 @@ mod tests {
                 let xm = c.x.iter().sum::<f64>() / n as f64;
                 let ym = c.y.iter().sum::<f64>() / n as f64;
                 let (mut torque, mut tmag) = (0.0, 0.0);
-                for k in 0..n {
+                for (k, fk) in f.iter().enumerate() {
                     let (rx, ry) = (c.x[k] - xm, c.y[k] - ym);
-                    torque += rx * f[k][1] - ry * f[k][0];
-                    tmag += rx.hypot(ry) * f[k][0].hypot(f[k][1]);
+                    torque += rx * fk[1] - ry * fk[0];
+                    tmag += rx.hypot(ry) * fk[0].hypot(fk[1]);
                 }
                 eprintln!(
                     "case {case}: |torque| / Σ|r||f| = {:.1e}",
