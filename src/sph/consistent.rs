@@ -388,10 +388,14 @@ mod tests {
             c
         }
 
-        fn push(&mut self, x: f64, y: f64) {
-            self.x.push(x);
-            self.y.push(y);
-            self.vol.push(DX * DX);
+        /// Three particles far from the lattice whose M_i is singular: one isolated (at the
+        /// origin) and a pair a Δx apart (neighbours on one line only).
+        fn push_fallbacks(&mut self) {
+            for (x, y) in [(0.0, 0.0), (1.0e6, 0.0), (1.0e6 + DX, 0.0)] {
+                self.x.push(x);
+                self.y.push(y);
+                self.vol.push(DX * DX);
+            }
         }
 
         fn op(&self) -> ConsistentOperator {
@@ -413,8 +417,10 @@ mod tests {
             .collect()
     }
 
-    fn random_field(n: usize, scale: f64, rng: &mut Rng) -> Vec<f64> {
-        (0..n).map(|_| scale * rng.range(-1.0, 1.0)).collect()
+    /// Random velocity components (u, v), each in ±`scale`.
+    fn random_velocity(n: usize, scale: f64, rng: &mut Rng) -> (Vec<f64>, Vec<f64>) {
+        let mut field = || (0..n).map(|_| scale * rng.range(-1.0, 1.0)).collect();
+        (field(), field())
     }
 
     /// Σ_k u_k · f_k, and Σ_i V_i σ_i : ε̇_i with Σ_i |V_i σ_i : ε̇_i| (its scale).
@@ -444,9 +450,7 @@ mod tests {
         let mut rng = Rng(11);
         let mut c = Cloud::jittered(20, &mut rng);
         let n_lattice = c.len();
-        c.push(0.0, 0.0); // isolated
-        c.push(1.0e6, 0.0); // a pair: neighbours on one line only
-        c.push(1.0e6 + DX, 0.0);
+        c.push_fallbacks();
         let op = c.op();
         let (a, b) = ([0.1, -0.05], [[3e-7, -2e-7], [5e-7, -4e-7]]);
         let u: Vec<f64> = (0..c.len())
@@ -499,17 +503,12 @@ mod tests {
         for (case, extras) in [(0, true), (1, false), (2, false)] {
             let mut c = Cloud::jittered(15 + 3 * case, &mut rng);
             if extras {
-                c.push(0.0, 0.0);
-                c.push(1.0e6, 0.0);
-                c.push(1.0e6 + DX, 0.0);
+                c.push_fallbacks();
             }
             let op = c.op();
             let n = c.len();
             let s = random_stress(n, 2e4, &mut rng);
-            let (u, v) = (
-                random_field(n, 0.2, &mut rng),
-                random_field(n, 0.2, &mut rng),
-            );
+            let (u, v) = random_velocity(n, 0.2, &mut rng);
             let f = op.evaluate(&u, &v, &s).force;
             let (sx, sy) = f
                 .iter()
@@ -545,16 +544,11 @@ mod tests {
         let mut worst: f64 = 0.0;
         for case in 0..10 {
             let mut c = Cloud::jittered(12, &mut rng);
-            c.push(0.0, 0.0);
-            c.push(1.0e6, 0.0);
-            c.push(1.0e6 + DX, 0.0);
+            c.push_fallbacks();
             let op = c.op();
             let n = c.len();
             let s = random_stress(n, 3e4, &mut rng);
-            let (u, v) = (
-                random_field(n, 0.3, &mut rng),
-                random_field(n, 0.3, &mut rng),
-            );
+            let (u, v) = random_velocity(n, 0.3, &mut rng);
             let ev = op.evaluate(&u, &v, &s);
             assert_eq!(ev.strain, op.strain_rates(&u, &v));
             assert_eq!(ev.force, op.forces(&s));
@@ -626,10 +620,7 @@ mod tests {
             let h: Vec<f64> = (0..n).map(|_| rng.range(0.2, 4.0)).collect();
             let a: Vec<f64> = (0..n).map(|_| rng.range(0.5, 1.0)).collect();
             let speed = 10f64.powf(rng.range(-7.0, -1.0));
-            let (mut u, mut v) = (
-                random_field(n, speed, &mut rng),
-                random_field(n, speed, &mut rng),
-            );
+            let (mut u, mut v) = random_velocity(n, speed, &mut rng);
             for k in 0..10 {
                 u[k] = 0.0;
                 v[k] = 0.0;
@@ -711,10 +702,7 @@ mod tests {
         let c = Cloud::jittered(60, &mut rng);
         let n = c.len();
         let s = random_stress(n, 1e4, &mut rng);
-        let (u, v) = (
-            random_field(n, 0.1, &mut rng),
-            random_field(n, 0.1, &mut rng),
-        );
+        let (u, v) = random_velocity(n, 0.1, &mut rng);
         let run = |threads: usize| {
             rayon::ThreadPoolBuilder::new()
                 .num_threads(threads)
