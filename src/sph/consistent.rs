@@ -1,0 +1,730 @@
+//! The consistent, dissipative SPH operator pair: corrected strain rates and the stress force
+//! that is their exact negative adjoint. It is the core of a future `sph.scheme = "consistent"`
+//! beside the paper's sums (§2.3 and the four-point stress scheme of §4.1); nothing in the model
+//! uses it yet.
+//!
+//! # The operator
+//!
+//! Particles i have positions x_i and volumes V_i (cell areas, m²). The neighbours N(i) of i are
+//! every other particle within the kernel's support radius r_s (a radius query, so j ∈ N(i)
+//! exactly when i ∈ N(j)); ∇W_ij = ∇_{x_i} W(|x_i − x_j|), so ∇W_ji = −∇W_ij.
+//!
+//! - **Corrected gradients** (Bonet & Lok 1999): g_ij = L_i ∇W_ij with L_i = M_i⁻¹,
+//!   M_i = Σ_j V_j ∇W_ij ⊗ (x_j − x_i). Then Σ_j V_j (f_j − f_i) g_ij = ∇f for every linear f.
+//!   M_i = −Σ_j V_j g(r_ij) r_ij ⊗ r_ij (g < 0) is symmetric, positive semi-definite,
+//!   dimensionless, and close to the identity in a full neighbourhood (about I/2 at a straight
+//!   edge of the set). **Guard:** where its smaller eigenvalue is below [`MIN_EIGENVALUE`] (too
+//!   few neighbours, or all nearly on one line) the particle keeps the uncorrected gradient,
+//!   L_i = I; [`ConsistentOperator::is_corrected`] tells which. Such a particle's strain rates
+//!   are not exact for linear fields; everything below still holds for it.
+//! - **Strain rate**: ε̇_i(u) = sym G_i, G_i = Σ_j V_j (u_j − u_i) ⊗ g_ij, i.e.
+//!   G_i,αβ = Σ_j V_j (u_j − u_i)_α g_ij,β ≈ ∂u_α/∂x_β.
+//! - **Stress force**, the negative adjoint of ε̇. With symmetric stresses σ_i, take the stress
+//!   power P(u) = Σ_i V_i σ_i : ε̇_i(u) = Σ_i V_i Σ_j V_j (u_j − u_i) · (σ_i g_ij), linear in u.
+//!   Its derivative in u_k collects the terms with i = k and those with j = k:
+//!
+//!   ∂P/∂u_k = −Σ_j V_k V_j σ_k g_kj + Σ_i V_i V_k σ_i g_ik,
+//!
+//!   so f_k = −∂P/∂u_k = Σ_j V_k V_j (σ_k g_kj − σ_j g_jk) = V_k Σ_j V_j (σ_k L_k + σ_j L_j) ∇W_kj,
+//!   using g_jk = −L_j ∇W_kj. The pair (k, j) puts V_k V_j (σ_k L_k + σ_j L_j) ∇W_kj on k and
+//!   its negative on j, so Σ_k f_k = 0 (momentum); and since P is linear in u,
+//!   Σ_k u_k · f_k = −P(u) = −Σ_i V_i σ_i : ε̇_i, whatever the σ_i. A law with σ : ε̇ ≥ 0 at
+//!   every particle therefore only dissipates. Where every particle is corrected, a rigid
+//!   rotation has ε̇ = 0 exactly, so P = 0 for it and the total torque Σ_k x_k × f_k vanishes
+//!   too (angular momentum).
+//!
+//! f_k is a force (N, with σ in N/m); f_k / V_k is the stress divergence per unit area.
+//!
+//! # Fixed particles
+//!
+//! Coastal or boundary points with u = 0 enter as ordinary particles: the caller puts them in
+//! the set with their own volume (the area each stands for), u = 0, and a stress. Their force
+//! is the reaction on the boundary and is not applied to anything; the forces on the mobile
+//! particles still sum with it to zero. Because u = 0 there, Σ_mobile u_k · f_k = −P(u) still
+//! holds, and P includes the fixed particles' own V σ : ε̇ (their strain rate sees the ice next
+//! to them). The operator stays dissipative when their stress comes from a dissipative law at
+//! their own ε̇ (e.g. the viscous-plastic law with their h and A); a stress set otherwise (a
+//! constant pressure, say) can feed energy in.
+//!
+//! # Evaluation
+//!
+//! [`ConsistentOperator::new`] finds the neighbours (a k-d tree radius query) and the L_i;
+//! [`ConsistentOperator::strain_rates`], [`ConsistentOperator::forces`] and
+//! [`ConsistentOperator::evaluate`] (both in one pass) then run in parallel over particles, each
+//! summing over its own neighbour list in index order, so the results do not depend on the
+//! number of threads, bit for bit.
+//!
+//! # What remains for `sph.scheme = "consistent"`
+//!
+//! Wiring into the dynamics (strain rates, the rheology at each particle, f_k / (V_k ρ h_k) in
+//! the momentum balance, neighbour lists with a skin between rebuilds); the coastal points as
+//! fixed particles with their h and A; a continuity choice for h and A consistent with the same
+//! gradients; and a ridging test that the pack converges, thickens and stops without gaining
+//! energy.
+
+use kiddo::{ImmutableKdTree, SquaredEuclidean};
+use rayon::prelude::*;
+
+use super::Kernel;
+
+/// The smallest eigenvalue of M_i (dimensionless, ≈ 1 in a full neighbourhood) with which a
+/// particle's gradient is corrected; below it L_i = I (see the module docs).
+pub const MIN_EIGENVALUE: f64 = 1e-2;
+
+/// A symmetric 2×2 tensor (a strain rate in 1/s or a stress in N/m); its components map
+/// one-to-one onto the rheology's strain rates and stresses.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct SymTensor {
+    /// xx component.
+    pub xx: f64,
+    /// yy component.
+    pub yy: f64,
+    /// xy (= yx) component.
+    pub xy: f64,
+}
+
+impl SymTensor {
+    /// The double contraction a : b = a_xx b_xx + a_yy b_yy + 2 a_xy b_xy.
+    #[inline]
+    pub fn ddot(self, b: SymTensor) -> f64 {
+        self.xx * b.xx + self.yy * b.yy + 2.0 * self.xy * b.xy
+    }
+
+    /// The tensor times a vector.
+    #[inline]
+    pub fn dot(self, v: [f64; 2]) -> [f64; 2] {
+        [
+            self.xx * v[0] + self.xy * v[1],
+            self.xy * v[0] + self.yy * v[1],
+        ]
+    }
+}
+
+/// Strain rates and forces of one [`ConsistentOperator::evaluate`].
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Evaluation {
+    /// ε̇_i per particle, 1/s.
+    pub strain: Vec<SymTensor>,
+    /// f_k per particle, N (with σ in N/m); f_k / V_k is the stress divergence, N/m².
+    pub force: Vec<[f64; 2]>,
+}
+
+/// The consistent operator pair on a fixed set of particles (see the module docs).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ConsistentOperator {
+    /// V_i, m².
+    vol: Vec<f64>,
+    /// Particle i's pairs are `start[i]..start[i + 1]` of `nbr` and `dw`.
+    start: Vec<usize>,
+    /// Neighbour indices, ascending per particle.
+    nbr: Vec<u32>,
+    /// ∇W_ij = ∇_{x_i} W(|x_i − x_j|) per pair, 1/m³.
+    dw: Vec<[f64; 2]>,
+    /// L_i as the symmetric (xx, yy, xy).
+    corr: Vec<SymTensor>,
+    /// Whether L_i = M_i⁻¹ (else the identity).
+    corrected: Vec<bool>,
+}
+
+impl ConsistentOperator {
+    /// The operator for particles at (`x`, `y`) with volumes `vol`, neighbours within `radius`
+    /// of each other under kernel `kern` (a [`super::Wendland`] with `radius` its support, so
+    /// the kernel vanishes at the cut).
+    pub fn new<K: Kernel>(kern: &K, radius: f64, x: &[f64], y: &[f64], vol: &[f64]) -> Self {
+        let n = x.len();
+        assert!(
+            y.len() == n && vol.len() == n,
+            "x, y and vol differ in length"
+        );
+        if n == 0 {
+            return ConsistentOperator {
+                start: vec![0],
+                ..Default::default()
+            };
+        }
+        let entries: Vec<[f64; 2]> = x.iter().zip(y).map(|(&a, &b)| [a, b]).collect();
+        let tree: ImmutableKdTree<f64, 2> =
+            ImmutableKdTree::new_from_slice(&entries).expect("fewer than 2^32 points");
+        let r2max = radius * radius;
+        let per: Vec<Row> = (0..n)
+            .into_par_iter()
+            .map(|i| {
+                let mut js: Vec<u32> = tree
+                    .query(&entries[i])
+                    .within::<SquaredEuclidean<f64>>(r2max)
+                    .execute()
+                    .into_iter()
+                    .map(|r| r.item)
+                    .filter(|&j| j as usize != i)
+                    .collect();
+                js.sort_unstable();
+                let mut m = SymTensor::default();
+                let pairs: Vec<(u32, [f64; 2])> = js
+                    .into_iter()
+                    .map(|j| {
+                        let ju = j as usize;
+                        let (dx, dy) = (x[i] - x[ju], y[i] - y[ju]);
+                        let (_, g) = kern.w_grad(dx * dx + dy * dy);
+                        // M += V_j ∇W ⊗ (x_j − x_i) = −V_j g r ⊗ r, r = x_i − x_j
+                        let c = -vol[ju] * g;
+                        m.xx += c * dx * dx;
+                        m.yy += c * dy * dy;
+                        m.xy += c * dx * dy;
+                        (j, [g * dx, g * dy])
+                    })
+                    .collect();
+                let (l, ok) = invert_guarded(m);
+                Row { pairs, l, ok }
+            })
+            .collect();
+        let mut op = ConsistentOperator {
+            vol: vol.to_vec(),
+            start: Vec::with_capacity(n + 1),
+            nbr: Vec::new(),
+            dw: Vec::new(),
+            corr: Vec::with_capacity(n),
+            corrected: Vec::with_capacity(n),
+        };
+        op.start.push(0);
+        for Row { pairs, l, ok } in per {
+            for (j, d) in pairs {
+                op.nbr.push(j);
+                op.dw.push(d);
+            }
+            op.start.push(op.nbr.len());
+            op.corr.push(l);
+            op.corrected.push(ok);
+        }
+        op
+    }
+
+    /// Number of particles.
+    pub fn len(&self) -> usize {
+        self.vol.len()
+    }
+
+    /// Whether there are no particles.
+    pub fn is_empty(&self) -> bool {
+        self.vol.is_empty()
+    }
+
+    /// The neighbours of particle `i`, ascending (itself excluded).
+    pub fn neighbours(&self, i: usize) -> &[u32] {
+        &self.nbr[self.start[i]..self.start[i + 1]]
+    }
+
+    /// Whether particle `i` has the corrected gradient (else the uncorrected one: too few or
+    /// nearly collinear neighbours).
+    pub fn is_corrected(&self, i: usize) -> bool {
+        self.corrected[i]
+    }
+
+    /// The strain rates ε̇_i of the velocity (`u`, `v`), m/s.
+    pub fn strain_rates(&self, u: &[f64], v: &[f64]) -> Vec<SymTensor> {
+        self.check_len(u.len());
+        self.check_len(v.len());
+        (0..self.len())
+            .into_par_iter()
+            .map(|i| self.pair_sums(i, Some((u, v)), None).0)
+            .collect()
+    }
+
+    /// The forces f_k of the per-particle stresses `stress`, N/m (the negative adjoint of
+    /// [`ConsistentOperator::strain_rates`]).
+    pub fn forces(&self, stress: &[SymTensor]) -> Vec<[f64; 2]> {
+        self.check_len(stress.len());
+        (0..self.len())
+            .into_par_iter()
+            .map(|i| self.pair_sums(i, None, Some(stress)).1)
+            .collect()
+    }
+
+    /// The strain rates of (`u`, `v`) and the forces of `stress`, in one pass over the pairs.
+    pub fn evaluate(&self, u: &[f64], v: &[f64], stress: &[SymTensor]) -> Evaluation {
+        self.check_len(u.len());
+        self.check_len(v.len());
+        self.check_len(stress.len());
+        let (strain, force) = (0..self.len())
+            .into_par_iter()
+            .map(|i| self.pair_sums(i, Some((u, v)), Some(stress)))
+            .unzip();
+        Evaluation { strain, force }
+    }
+
+    fn check_len(&self, n: usize) {
+        assert_eq!(
+            n,
+            self.len(),
+            "a field's length differs from the particles'"
+        );
+    }
+
+    /// ε̇_i (if velocities are given) and f_i (if stresses are), over i's pairs in order.
+    #[inline]
+    fn pair_sums(
+        &self,
+        i: usize,
+        vel: Option<(&[f64], &[f64])>,
+        stress: Option<&[SymTensor]>,
+    ) -> (SymTensor, [f64; 2]) {
+        let li = self.corr[i];
+        let mut grad = [0.0; 4]; // G_xx, G_xy, G_yx, G_yy
+        let mut f = [0.0; 2];
+        for p in self.start[i]..self.start[i + 1] {
+            let j = self.nbr[p] as usize;
+            let dw = self.dw[p];
+            let vj = self.vol[j];
+            let gij = li.dot(dw);
+            if let Some((u, v)) = vel {
+                let (du, dv) = (vj * (u[j] - u[i]), vj * (v[j] - v[i]));
+                grad[0] += du * gij[0];
+                grad[1] += du * gij[1];
+                grad[2] += dv * gij[0];
+                grad[3] += dv * gij[1];
+            }
+            if let Some(s) = stress {
+                // σ_i L_i ∇W_ij + σ_j L_j ∇W_ij = σ_i g_ij − σ_j g_ji
+                let a = s[i].dot(gij);
+                let b = s[j].dot(self.corr[j].dot(dw));
+                f[0] += vj * (a[0] + b[0]);
+                f[1] += vj * (a[1] + b[1]);
+            }
+        }
+        let vi = self.vol[i];
+        (
+            SymTensor {
+                xx: grad[0],
+                yy: grad[3],
+                xy: 0.5 * (grad[1] + grad[2]),
+            },
+            [vi * f[0], vi * f[1]],
+        )
+    }
+}
+
+/// One particle's part of [`ConsistentOperator::new`]: its pairs (neighbour, ∇W_ij), L_i and
+/// whether L_i is corrected.
+struct Row {
+    pairs: Vec<(u32, [f64; 2])>,
+    l: SymTensor,
+    ok: bool,
+}
+
+/// M⁻¹ of a symmetric positive semi-definite M, or the identity (and `false`) where M's smaller
+/// eigenvalue is below [`MIN_EIGENVALUE`].
+fn invert_guarded(m: SymTensor) -> (SymTensor, bool) {
+    let half_tr = 0.5 * (m.xx + m.yy);
+    let rad = (0.25 * (m.xx - m.yy).powi(2) + m.xy * m.xy).sqrt();
+    let lmin = half_tr - rad;
+    let det = m.xx * m.yy - m.xy * m.xy;
+    if lmin.is_nan() || lmin < MIN_EIGENVALUE || det <= 0.0 {
+        return (
+            SymTensor {
+                xx: 1.0,
+                yy: 1.0,
+                xy: 0.0,
+            },
+            false,
+        );
+    }
+    (
+        SymTensor {
+            xx: m.yy / det,
+            yy: m.xx / det,
+            xy: -m.xy / det,
+        },
+        true,
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rheology::{PressureKind, Rheology, StrainRate, ViscousPlastic};
+    use crate::sph::Wendland;
+
+    /// Seeded uniform numbers (SplitMix64 steps), so the tests need no crate.
+    struct Rng(u64);
+
+    impl Rng {
+        /// A number in [lo, hi).
+        fn range(&mut self, lo: f64, hi: f64) -> f64 {
+            self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+            let mut z = self.0;
+            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+            let unit = ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64;
+            lo + (hi - lo) * unit
+        }
+    }
+
+    /// Lattice spacing Δx, m, and the support radius r_s = 3Δx (about 28 neighbours inside).
+    const DX: f64 = 25e3;
+    const RS: f64 = 3.0 * DX;
+
+    /// Particles of one test: positions, volumes.
+    struct Cloud {
+        x: Vec<f64>,
+        y: Vec<f64>,
+        vol: Vec<f64>,
+    }
+
+    impl Cloud {
+        /// An n×n lattice of spacing Δx in the Arctic plane (origin at (−2000, 1500) km),
+        /// every point moved by up to ±0.3Δx in x and y, areas 0.5–1.5 Δx².
+        fn jittered(n: usize, rng: &mut Rng) -> Cloud {
+            let mut c = Cloud {
+                x: vec![],
+                y: vec![],
+                vol: vec![],
+            };
+            for j in 0..n {
+                for i in 0..n {
+                    c.x.push(-2.0e6 + DX * (i as f64 + rng.range(-0.3, 0.3)));
+                    c.y.push(1.5e6 + DX * (j as f64 + rng.range(-0.3, 0.3)));
+                    c.vol.push(DX * DX * rng.range(0.5, 1.5));
+                }
+            }
+            c
+        }
+
+        /// Three particles far from the lattice whose M_i is singular: one isolated (at the
+        /// origin) and a pair a Δx apart (neighbours on one line only).
+        fn push_fallbacks(&mut self) {
+            for (x, y) in [(0.0, 0.0), (1.0e6, 0.0), (1.0e6 + DX, 0.0)] {
+                self.x.push(x);
+                self.y.push(y);
+                self.vol.push(DX * DX);
+            }
+        }
+
+        fn op(&self) -> ConsistentOperator {
+            ConsistentOperator::new(&Wendland::new(RS), RS, &self.x, &self.y, &self.vol)
+        }
+
+        fn len(&self) -> usize {
+            self.x.len()
+        }
+    }
+
+    fn random_stress(n: usize, scale: f64, rng: &mut Rng) -> Vec<SymTensor> {
+        (0..n)
+            .map(|_| SymTensor {
+                xx: scale * rng.range(-1.0, 1.0),
+                yy: scale * rng.range(-1.0, 1.0),
+                xy: scale * rng.range(-1.0, 1.0),
+            })
+            .collect()
+    }
+
+    /// Random velocity components (u, v), each in ±`scale`.
+    fn random_velocity(n: usize, scale: f64, rng: &mut Rng) -> (Vec<f64>, Vec<f64>) {
+        let mut field = || (0..n).map(|_| scale * rng.range(-1.0, 1.0)).collect();
+        (field(), field())
+    }
+
+    /// Σ_k u_k · f_k, and Σ_i V_i σ_i : ε̇_i with Σ_i |V_i σ_i : ε̇_i| (its scale).
+    fn powers(
+        u: &[f64],
+        v: &[f64],
+        vol: &[f64],
+        s: &[SymTensor],
+        ev: &Evaluation,
+    ) -> (f64, f64, f64) {
+        let uf: f64 = (0..u.len())
+            .map(|k| u[k] * ev.force[k][0] + v[k] * ev.force[k][1])
+            .sum();
+        let terms: Vec<f64> = (0..u.len())
+            .map(|i| vol[i] * s[i].ddot(ev.strain[i]))
+            .collect();
+        (uf, terms.iter().sum(), terms.iter().map(|t| t.abs()).sum())
+    }
+
+    /// u = a + B x on a jittered 20×20 lattice: ε̇_i = sym B to 1e-10 relative at every
+    /// corrected particle, edges and corners included (measured worst 2e-14). Every lattice
+    /// particle is corrected; an isolated particle and a collinear pair far off fall back to
+    /// the uncorrected gradient. The neighbour lists are every particle within r_s (checked by
+    /// brute force).
+    #[test]
+    fn linear_velocity_gives_exact_strain_rates() {
+        let mut rng = Rng(11);
+        let mut c = Cloud::jittered(20, &mut rng);
+        let n_lattice = c.len();
+        c.push_fallbacks();
+        let op = c.op();
+        let (a, b) = ([0.1, -0.05], [[3e-7, -2e-7], [5e-7, -4e-7]]);
+        let u: Vec<f64> = (0..c.len())
+            .map(|i| a[0] + b[0][0] * c.x[i] + b[0][1] * c.y[i])
+            .collect();
+        let v: Vec<f64> = (0..c.len())
+            .map(|i| a[1] + b[1][0] * c.x[i] + b[1][1] * c.y[i])
+            .collect();
+        let want = SymTensor {
+            xx: b[0][0],
+            yy: b[1][1],
+            xy: 0.5 * (b[0][1] + b[1][0]),
+        };
+        let norm = want.ddot(want).sqrt();
+        let e = op.strain_rates(&u, &v);
+        let mut worst: f64 = 0.0;
+        for (i, ei) in e.iter().enumerate() {
+            assert_eq!(op.is_corrected(i), i < n_lattice, "particle {i}");
+            // the radius query against brute force
+            let brute: Vec<u32> = (0..c.len())
+                .filter(|&j| {
+                    j != i && (c.x[i] - c.x[j]).powi(2) + (c.y[i] - c.y[j]).powi(2) <= RS * RS
+                })
+                .map(|j| j as u32)
+                .collect();
+            assert_eq!(op.neighbours(i), &brute[..], "particle {i}");
+            if op.is_corrected(i) {
+                let d = SymTensor {
+                    xx: ei.xx - want.xx,
+                    yy: ei.yy - want.yy,
+                    xy: ei.xy - want.xy,
+                };
+                worst = worst.max(d.ddot(d).sqrt() / norm);
+            }
+        }
+        eprintln!("linear strain rates: worst relative error {worst:.1e}");
+        assert!(worst <= 1e-10, "{worst:e}");
+        // the isolated particle has no neighbours and no strain rate
+        assert!(op.neighbours(n_lattice).is_empty());
+        assert_eq!(e[n_lattice], SymTensor::default());
+    }
+
+    /// Σ_k f_k = 0 to 1e-12 of Σ_k |f_k| for random u and random symmetric σ, on three clouds
+    /// (with the uncorrected fall-back particles in); the total torque about the centroid
+    /// vanishes to 1e-12 of Σ |x_k − x̄||f_k| where every particle is corrected (rigid
+    /// rotation has ε̇ = 0 exactly, so its power, the torque, is zero).
+    #[test]
+    fn forces_conserve_momentum_and_angular_momentum() {
+        let mut rng = Rng(5);
+        for (case, extras) in [(0, true), (1, false), (2, false)] {
+            let mut c = Cloud::jittered(15 + 3 * case, &mut rng);
+            if extras {
+                c.push_fallbacks();
+            }
+            let op = c.op();
+            let n = c.len();
+            let s = random_stress(n, 2e4, &mut rng);
+            let (u, v) = random_velocity(n, 0.2, &mut rng);
+            let f = op.evaluate(&u, &v, &s).force;
+            let (sx, sy) = f
+                .iter()
+                .fold((0.0, 0.0), |(a, b), fk| (a + fk[0], b + fk[1]));
+            let mag: f64 = f.iter().map(|fk| fk[0].hypot(fk[1])).sum();
+            let rel = sx.hypot(sy) / mag;
+            eprintln!("case {case}: |Σf| / Σ|f| = {rel:.1e}");
+            assert!(rel <= 1e-12, "case {case}: {rel:e}");
+            if !extras {
+                let xm = c.x.iter().sum::<f64>() / n as f64;
+                let ym = c.y.iter().sum::<f64>() / n as f64;
+                let (mut torque, mut tmag) = (0.0, 0.0);
+                for (k, fk) in f.iter().enumerate() {
+                    let (rx, ry) = (c.x[k] - xm, c.y[k] - ym);
+                    torque += rx * fk[1] - ry * fk[0];
+                    tmag += rx.hypot(ry) * fk[0].hypot(fk[1]);
+                }
+                eprintln!(
+                    "case {case}: |torque| / Σ|r||f| = {:.1e}",
+                    torque.abs() / tmag
+                );
+                assert!(torque.abs() <= 1e-12 * tmag, "case {case}: {torque:e}");
+            }
+        }
+    }
+
+    /// Σ_k u_k · f_k = −Σ_i V_i σ_i : ε̇_i for random u and σ, to 1e-12 of Σ_i |V_i σ_i : ε̇_i|,
+    /// on ten clouds (fall-back particles included); and `strain_rates` and `forces` alone give
+    /// `evaluate`'s numbers bit for bit.
+    #[test]
+    fn force_is_the_negative_adjoint_of_the_strain_rate() {
+        let mut rng = Rng(23);
+        let mut worst: f64 = 0.0;
+        for case in 0..10 {
+            let mut c = Cloud::jittered(12, &mut rng);
+            c.push_fallbacks();
+            let op = c.op();
+            let n = c.len();
+            let s = random_stress(n, 3e4, &mut rng);
+            let (u, v) = random_velocity(n, 0.3, &mut rng);
+            let ev = op.evaluate(&u, &v, &s);
+            assert_eq!(ev.strain, op.strain_rates(&u, &v));
+            assert_eq!(ev.force, op.forces(&s));
+            let (uf, p, scale) = powers(&u, &v, &c.vol, &s, &ev);
+            let rel = (uf + p).abs() / scale;
+            assert!(
+                rel <= 1e-12,
+                "case {case}: Σu·f = {uf:e}, P = {p:e}, rel {rel:e}"
+            );
+            worst = worst.max(rel);
+        }
+        eprintln!("adjointness: worst |Σu·f + P| / Σ|Vσ:ε̇| = {worst:.1e}");
+    }
+
+    /// Physics defaults with the given pressure term.
+    fn vp(pressure: PressureKind) -> ViscousPlastic {
+        ViscousPlastic {
+            pressure,
+            ..crate::config::PhysicsConfig::default().viscous_plastic()
+        }
+    }
+
+    fn vp_stresses(law: &ViscousPlastic, e: &[SymTensor], h: &[f64], a: &[f64]) -> Vec<SymTensor> {
+        e.iter()
+            .zip(h.iter().zip(a))
+            .map(|(e, (&h, &a))| {
+                let s = law.stress(
+                    StrainRate {
+                        xx: e.xx,
+                        yy: e.yy,
+                        xy: e.xy,
+                    },
+                    h,
+                    a,
+                );
+                SymTensor {
+                    xx: s.xx,
+                    yy: s.yy,
+                    xy: s.xy,
+                }
+            })
+            .collect()
+    }
+
+    /// With the viscous-plastic law and the replacement pressure (the crate's
+    /// `PressureKind::Replacement`, P_r = min(2Δζ, P), which is P Δ/max(Δ, Δ_min) where ζ is
+    /// not capped: the crate offers this form, not P Δ/(Δ + Δ_min)), σ : ε̇ = ζΔ² − P_r D/2 ≥ ζΔ(Δ − |D|) ≥ 0
+    /// at every particle, so the stress power Σ_k u_k · f_k = −Σ V σ : ε̇ is ≤ 0. Checked on 200
+    /// random cases: a jittered 10×10 cloud whose first row is fixed (u = 0, stress from the
+    /// same law at its own ε̇), h in 0.2–4 m and A in 0.5–1 at random per particle, and random
+    /// velocities of 10⁻⁷–10⁻¹ m/s (strain rates from well inside the viscous regime, Δ < Δ_min,
+    /// to fully plastic). The power is ≤ 1e-12 of Σ |V σ : ε̇| in every case.
+    ///
+    /// The paper's `hibler79` pressure (P_r = P) is not dissipative in the viscous regime:
+    /// there ζ = P/(2Δ_min) and σ : ε̇ = (P/2)(Δ²/Δ_min − D), negative for a slow divergence
+    /// (0 < D = Δ < Δ_min), where the constant pressure pushes the free edges of the pack
+    /// outward and does work; see the next test.
+    #[test]
+    fn viscous_plastic_with_replacement_pressure_only_dissipates() {
+        let law = vp(PressureKind::Replacement);
+        let mut rng = Rng(2004);
+        let mut worst = f64::NEG_INFINITY;
+        let mut min_local = f64::INFINITY;
+        let mut regimes = [0usize; 2]; // viscous, plastic particles
+        for case in 0..200 {
+            let c = Cloud::jittered(10, &mut rng);
+            let op = c.op();
+            let n = c.len();
+            let h: Vec<f64> = (0..n).map(|_| rng.range(0.2, 4.0)).collect();
+            let a: Vec<f64> = (0..n).map(|_| rng.range(0.5, 1.0)).collect();
+            let speed = 10f64.powf(rng.range(-7.0, -1.0));
+            let (mut u, mut v) = random_velocity(n, speed, &mut rng);
+            for k in 0..10 {
+                u[k] = 0.0;
+                v[k] = 0.0;
+            }
+            let e = op.strain_rates(&u, &v);
+            let s = vp_stresses(&law, &e, &h, &a);
+            for i in 0..n {
+                let d = s[i].ddot(e[i]);
+                let norm = s[i].ddot(s[i]).sqrt() * e[i].ddot(e[i]).sqrt();
+                assert!(d >= -1e-12 * norm, "case {case}, particle {i}: σ:ε̇ = {d:e}");
+                if norm > 0.0 {
+                    min_local = min_local.min(d / norm);
+                }
+                let delta = law.delta(StrainRate {
+                    xx: e[i].xx,
+                    yy: e[i].yy,
+                    xy: e[i].xy,
+                });
+                regimes[usize::from(delta >= law.delta_min)] += 1;
+            }
+            let ev = op.evaluate(&u, &v, &s);
+            let (uf, _, scale) = powers(&u, &v, &c.vol, &s, &ev);
+            assert!(scale > 0.0);
+            worst = worst.max(uf / scale);
+            assert!(
+                uf <= 1e-12 * scale,
+                "case {case}: power {uf:e}, scale {scale:e}"
+            );
+        }
+        eprintln!(
+            "replacement pressure: largest power / scale {worst:.2e}, smallest σ:ε̇/(|σ||ε̇|) \
+             {min_local:.2e}, viscous/plastic particles {regimes:?}"
+        );
+        assert!(regimes[0] > 1000 && regimes[1] > 1000, "{regimes:?}");
+    }
+
+    /// A slow uniform divergence u = (D/2)(x − x̄), D = Δ_min/2, of a compact pack (h = 2 m,
+    /// A = 1) on a jittered 12×12 cloud: every ε̇_i is (D/2) I, so with `hibler79` each
+    /// particle has σ : ε̇ = (P/2) D (D/Δ_min − 1) < 0 and the stress power is
+    /// Σ_i V_i (P/2) D (1 − D/Δ_min) > 0 (energy gained, matched to 1e-9); with the
+    /// replacement pressure it is zero to rounding.
+    #[test]
+    fn hibler79_pressure_gains_energy_in_a_slow_divergence() {
+        let mut rng = Rng(79);
+        let c = Cloud::jittered(12, &mut rng);
+        let op = c.op();
+        let n = c.len();
+        let xm = c.x.iter().sum::<f64>() / n as f64;
+        let ym = c.y.iter().sum::<f64>() / n as f64;
+        let hib = vp(PressureKind::Hibler79);
+        let d = 0.5 * hib.delta_min;
+        let u: Vec<f64> = c.x.iter().map(|x| 0.5 * d * (x - xm)).collect();
+        let v: Vec<f64> = c.y.iter().map(|y| 0.5 * d * (y - ym)).collect();
+        let (h, a) = (vec![2.0; n], vec![1.0; n]);
+        let e = op.strain_rates(&u, &v);
+        let p = hib.strength(2.0, 1.0);
+        let want: f64 = c
+            .vol
+            .iter()
+            .map(|vi| vi * 0.5 * p * d * (1.0 - d / hib.delta_min))
+            .sum();
+        let s = vp_stresses(&hib, &e, &h, &a);
+        let (uf, _, _) = powers(&u, &v, &c.vol, &s, &op.evaluate(&u, &v, &s));
+        eprintln!("hibler79: power {uf:.6e} W, predicted {want:.6e} W");
+        assert!(
+            uf > 0.0 && (uf - want).abs() <= 1e-9 * want,
+            "{uf:e} vs {want:e}"
+        );
+        let s = vp_stresses(&vp(PressureKind::Replacement), &e, &h, &a);
+        let (uf, _, _) = powers(&u, &v, &c.vol, &s, &op.evaluate(&u, &v, &s));
+        assert!(uf.abs() <= 1e-9 * want, "replacement: {uf:e}");
+    }
+
+    /// Built and evaluated in a 1-thread and a 2-thread rayon pool, a 60×60 cloud gives the same
+    /// neighbour lists, corrections, strain rates and forces, bit for bit.
+    #[test]
+    fn results_do_not_depend_on_the_thread_count() {
+        let mut rng = Rng(3);
+        let c = Cloud::jittered(60, &mut rng);
+        let n = c.len();
+        let s = random_stress(n, 1e4, &mut rng);
+        let (u, v) = random_velocity(n, 0.1, &mut rng);
+        let run = |threads: usize| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap()
+                .install(|| {
+                    let op = c.op();
+                    let ev = op.evaluate(&u, &v, &s);
+                    (op, ev)
+                })
+        };
+        let (op1, ev1) = run(1);
+        let (op2, ev2) = run(2);
+        assert_eq!(op1, op2);
+        let bits = |ev: &Evaluation| -> Vec<u64> {
+            ev.strain
+                .iter()
+                .flat_map(|e| [e.xx, e.yy, e.xy])
+                .chain(ev.force.iter().flat_map(|f| *f))
+                .map(f64::to_bits)
+                .collect()
+        };
+        assert_eq!(bits(&ev1), bits(&ev2));
+    }
+}
