@@ -7,12 +7,13 @@
 //!
 //! ## Layers
 //!
-//! The modules from the bottom up; each uses only the modules above it in this list (tests
-//! aside), and `tests/layering.rs` fails on an import that breaks the order:
+//! The modules from the bottom up; each uses only the modules listed before it (tests aside),
+//! and `tests/layering.rs` fails on an import that breaks the order:
 //!
 //! 1. [`base`]: input limits, ring tests, range checks, times, medians; nothing from the crate.
 //! 2. [`geo`]: projection, coastline, domain and coastal points (`[geo]`, `[domain]`).
-//! 3. [`sph`]: kernels, neighbour lists, interpolation and gradients (`[sph]`).
+//! 3. [`sph`]: kernels, neighbour lists, interpolation, gradients and the consistent operator
+//!    pair (`[sph]`).
 //! 4. [`rheology`]: the viscous-plastic law and free drift.
 //! 5. [`cells`]: the cell arrays, merging, tracing tags, Voronoi areas (`[cells]`).
 //! 6. [`io`]: file formats: NetCDF, IABP buoys, ICESat, plane grids, trajectories.
