@@ -11,37 +11,33 @@ use std::path::{Path, PathBuf};
 /// The marker line in `src/lib.rs` after which the layer list follows, up to a blank doc line.
 const MARKER: &str = "## Layers";
 
-/// The layers as `src/lib.rs` lists them: each doc line after [`MARKER`] that names a module in
-/// backticks is one layer (its first backticked word); the list ends at the first paragraph
-/// after it.
+/// The layers as `src/lib.rs` lists them: after [`MARKER`], each numbered doc line (`1. …`) is
+/// one layer, its module the line's first word in backticks; the list ends at the first blank
+/// doc line after it.
 fn layers(lib: &str) -> Vec<Vec<String>> {
     let mut out = Vec::new();
     let mut lines = lib.lines().skip_while(|l| !l.contains(MARKER));
-    assert!(
-        lines.next().is_some(),
-        "src/lib.rs has no `{MARKER}` section"
-    );
-    let mut started = false;
+    assert!(lines.next().is_some(), "src/lib.rs has no `{MARKER}` section");
     for l in lines {
         let Some(doc) = l.strip_prefix("//!") else {
             break;
         };
-        let names: Vec<String> = doc
-            .split('`')
-            .skip(1)
-            .step_by(2)
-            .take(1)
-            .map(|s| s.to_string())
-            .filter(|s| !s.is_empty() && s.chars().all(|c| c.is_ascii_lowercase() || c == '_'))
-            .collect();
-        if names.is_empty() {
-            if started {
-                break;
-            }
+        let doc = doc.trim();
+        if doc.is_empty() && !out.is_empty() {
+            break;
+        }
+        let numbered = doc
+            .split_once(". ")
+            .is_some_and(|(n, _)| !n.is_empty() && n.chars().all(|c| c.is_ascii_digit()));
+        if !numbered {
             continue;
         }
-        started = true;
-        out.push(names);
+        let name = doc.split('`').nth(1).unwrap_or("").to_string();
+        assert!(
+            !name.is_empty() && name.chars().all(|c| c.is_ascii_lowercase() || c == '_'),
+            "src/lib.rs: layer line without a module in backticks: {doc}"
+        );
+        out.push(vec![name]);
     }
     out
 }
