@@ -7,6 +7,7 @@ pub mod compare;
 pub mod figures;
 pub mod matching;
 pub mod report;
+pub mod ridging;
 pub mod scores;
 pub mod stats;
 
