@@ -137,3 +137,71 @@ fn mehlmann_start_runs_inside_the_basin() {
     // h smoothing redistributes a little volume; nothing is lost wholesale
     assert!((sim.cells.volume() / v0 - 1.0).abs() < 1e-2);
 }
+
+/// `scenarios/ridging.toml` resolves to the case of `sphice::validate::ridging`: compact 1-m ice
+/// over x ∈ [0, 500 km] of a 600-km box, the wind along +x onto the downwind wall, f = 0, no
+/// ocean, no turning, the replacement pressure, and the default case's constants.
+#[test]
+fn ridging_scenario_is_the_analytic_case() {
+    use sphice::config::{CoriolisKind, IceInit, PressureKind, VectorFieldConfig};
+    use sphice::validate::ridging::{Channel, Pack, RidgingCase, score};
+    let cfg = scenario::read(
+        concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/ridging.toml"),
+        &[],
+    )
+    .unwrap();
+    let case = RidgingCase::default();
+    let p = &cfg.physics;
+    assert_eq!(
+        (p.p_star, p.ellipse_e, p.strength_c, p.delta_min),
+        (case.p_star, case.ellipse_e, case.strength_c, case.delta_min)
+    );
+    assert_eq!(
+        (p.rho_ice, p.rho_air, p.cg, p.cw),
+        (case.rho_ice, case.rho_air, case.drag_air, case.drag_water)
+    );
+    assert_eq!((p.wind_turning_deg, p.water_turning_deg), (0.0, 0.0));
+    assert_eq!((p.coriolis, p.coriolis_f), (CoriolisKind::Constant, 0.0));
+    assert_eq!(p.pressure, PressureKind::Replacement);
+    assert_eq!(
+        cfg.wind,
+        VectorFieldConfig::Uniform {
+            u_ms: case.wind_ms,
+            v_ms: 0.0
+        }
+    );
+    assert_eq!(cfg.ocean, VectorFieldConfig::Zero);
+    assert_eq!(
+        cfg.ice,
+        IceInit::Uniform {
+            h_m: case.h0_m,
+            a: case.a0
+        }
+    );
+    let d = cfg.domain.clone();
+    assert_eq!((d.xmin_m, d.xmax_m), (0.0, case.box_length_m));
+    let channel = Channel::scenario();
+    assert_eq!(d.ymax_m - d.ymin_m, channel.width_m);
+    assert_eq!(cfg.grid.ny, channel.rows);
+
+    // the initial pack: 500 km of undeformed ice from the upwind wall, at rest
+    let sim = Simulation::new(cfg).unwrap();
+    let c = &sim.cells;
+    let pack = Pack {
+        x: c.x.clone(),
+        h: c.h.clone(),
+        a: c.conc.clone(),
+        area: c.area.clone(),
+        u: c.u.clone(),
+        v: c.v.clone(),
+    };
+    let s = score(&case, &channel, &pack, case.initial_volume_m3(&channel)).unwrap();
+    assert_eq!(c.len(), 20 * 8);
+    assert!(s.upwind_edge_m.abs() < 1e-6, "{}", s.upwind_edge_m);
+    assert!((s.length_from_area_m - case.length_m).abs() < 1e-6);
+    assert!((s.length_from_positions_m - case.length_m).abs() < 1e-6);
+    assert!(s.volume_change_rel.abs() < 1e-12);
+    assert_eq!(s.max_speed_ms, 0.0);
+    // the wind blows onto the wall 100 km downwind of the ice
+    assert!(d.xmax_m > s.upwind_edge_m + s.length_from_positions_m);
+}
