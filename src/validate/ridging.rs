@@ -45,9 +45,11 @@
 //!
 //! - **Upwind edge** as the model places it: x_e = min_i (x_i − δ_i/2). Each cell's distance
 //!   from it is s_i = x_i − x_e, taken at the cell's centre.
-//! - **Ramp error**: over the cells with s_i > ℓ (the ramp, by cell centre), the rms of
+//! - **Ramp error**: over the cells with ℓ < s_i ≤ L_f (the ramp, by cell centre), the rms of
 //!   h_i/h̄_i − 1, where h̄_i = [V(s_i + δ_i/2) − V(s_i − δ_i/2)]/δ_i is the analytic profile's
-//!   mean over the cell's own span (a cell's h is a mean over its area). NaN without ramp cells.
+//!   mean over the cell's own span (a cell's h is a mean over its area; V is flat beyond L_f).
+//!   NaN without ramp cells. Cells with s_i > L_f, where the steady state has no ice, are
+//!   counted apart.
 //! - **Length** of the ice: Σ a_i/W from the areas, and max(x_i + δ_i/2) − x_e from the
 //!   positions.
 //! - **Undeformed part** (cells with s_i ≤ ℓ): the area-weighted means Σ a_i h_i/Σ a_i and
@@ -278,8 +280,10 @@ pub struct RidgingScore {
     pub upwind_edge_m: f64,
     /// Rms of h/h̄ − 1 over the ramp cells (NaN without any).
     pub ramp_rms_rel_error: f64,
-    /// Cells on the ramp (centre beyond ℓ).
+    /// Cells on the ramp (centre beyond ℓ, within L_f).
     pub ramp_cells: usize,
+    /// Cells beyond L_f, where the steady state has no ice.
+    pub beyond_cells: usize,
     /// Ice length Σ a/W, m.
     pub length_from_area_m: f64,
     /// Ice length from the positions and spans, m.
@@ -321,12 +325,14 @@ pub fn score(
     let far = (0..n)
         .map(|i| pack.x[i] + 0.5 * span(i))
         .fold(f64::NEG_INFINITY, f64::max);
-    let l = case.undeformed_length_m();
-    let (mut sq, mut ramp) = (0.0, 0usize);
+    let (l, lf) = (case.undeformed_length_m(), case.final_length_m());
+    let (mut sq, mut ramp, mut beyond) = (0.0, 0usize, 0usize);
     let (mut und_a, mut und_h, mut und_conc, mut und) = (0.0, 0.0, 0.0, 0usize);
     for i in 0..n {
         let s = pack.x[i] - edge;
-        if s > l {
+        if s > lf {
+            beyond += 1;
+        } else if s > l {
             let d = span(i);
             let hbar = case.mean_h(s - 0.5 * d, s + 0.5 * d);
             sq += (pack.h[i] / hbar - 1.0).powi(2);
@@ -349,6 +355,7 @@ pub fn score(
             f64::NAN
         },
         ramp_cells: ramp,
+        beyond_cells: beyond,
         length_from_area_m: pack.area.iter().sum::<f64>() / channel.width_m,
         length_from_positions_m: far - edge,
         undeformed_mean_h_m: und_h / und_a,
@@ -360,7 +367,8 @@ pub fn score(
 }
 
 /// Score the last output time of a run's trajectories that holds cells, with the first
-/// record's volume as V₀.
+/// record's volume as V₀ (a `crash-state.nc` holds one record: score it with [`score`] and
+/// [`RidgingCase::initial_volume_m3`] instead).
 pub fn score_trajectories(
     case: &RidgingCase,
     channel: &Channel,
@@ -482,6 +490,7 @@ mod tests {
         // 7 columns end by 175 km < ℓ; the 8th spans [175, 199.56] km, centre 187.28 > ℓ
         assert_eq!(s.undeformed_cells, 7 * 8);
         assert_eq!(s.ramp_cells, 13 * 8);
+        assert_eq!(s.beyond_cells, 0);
         assert!((s.upwind_edge_m - 210e3).abs() < 1e-6);
         assert!(close(s.length_from_area_m, 389_659.007, 1e-8));
         assert!(close(s.length_from_positions_m, 389_659.007, 1e-8));
@@ -550,9 +559,77 @@ mod tests {
         let s = score(&c, &ch, &flat, c.initial_volume_m3(&ch)).unwrap();
         assert!(close(s.length_from_area_m, 500e3, 1e-14));
         assert!(close(s.length_from_positions_m, 500e3, 1e-14));
-        // centres 12.5, 37.5, …, 162.5 km are within ℓ, 187.5 km is beyond
+        // centres 12.5, 37.5, …, 162.5 km are within ℓ; 187.5 … 387.5 km on the ramp (L_f =
+        // 389.66 km); 412.5 … 487.5 km beyond
         assert_eq!(s.undeformed_cells, 7 * 8);
-        assert_eq!(s.ramp_cells, 13 * 8);
+        assert_eq!(s.ramp_cells, 9 * 8);
+        assert_eq!(s.beyond_cells, 4 * 8);
+        assert!(s.ramp_rms_rel_error.is_finite());
+    }
+
+    /// A two-record trajectory, the initial flat pack then the steady pack (same cells), with
+    /// a third record where the cells no longer exist: the last record with cells is scored
+    /// against the first record's volume.
+    #[test]
+    fn trajectories_are_scored_at_their_last_record() {
+        let c = RidgingCase::default();
+        let ch = Channel::scenario();
+        let flat = RidgingCase { wind_ms: 1.0, ..c }.steady_pack(&ch, 25e3, 0.0);
+        let steady = c.steady_pack(&ch, 25e3, 210e3);
+        let n = flat.x.len();
+        let start = chrono::NaiveDate::from_ymd_opt(2000, 1, 1)
+            .unwrap()
+            .and_hms_opt(0, 0, 0)
+            .unwrap();
+        let mut t = Trajectories::empty(start, vec![0.0, 86_400.0, 172_800.0]);
+        t.ids = (0..n as u64).collect();
+        let col = |f: fn(&Pack) -> &Vec<f64>| -> Vec<f64> {
+            (0..n)
+                .flat_map(|i| [f(&flat)[i], f(&steady)[i], f64::NAN])
+                .collect()
+        };
+        t.x = col(|p| &p.x);
+        t.y = vec![0.0; 3 * n];
+        t.u = col(|p| &p.u);
+        t.v = col(|p| &p.v);
+        t.h = col(|p| &p.h);
+        t.a = col(|p| &p.a);
+        t.area = col(|p| &p.area);
+        assert_eq!(Pack::from_trajectories(&t, 1), steady);
+        let s = score_trajectories(&c, &ch, &t).unwrap();
+        assert!(s.ramp_rms_rel_error < 1e-13);
+        assert!(s.volume_change_rel.abs() < 1e-14);
+        assert!((s.upwind_edge_m - 210e3).abs() < 1e-6);
+        let mut none = t.clone();
+        none.x.iter_mut().for_each(|x| *x = f64::NAN);
+        assert!(score_trajectories(&c, &ch, &none).is_err());
+    }
+
+    /// Scores a run of `scenarios/ridging.toml`: `SPHICE_RIDGING_RUN` names its
+    /// `trajectories.nc` (or `crash-state.nc`).
+    #[test]
+    #[ignore = "scores a run: SPHICE_RIDGING_RUN=FILE.nc"]
+    fn score_a_run() {
+        let path = std::path::PathBuf::from(std::env::var("SPHICE_RIDGING_RUN").unwrap());
+        let t = Trajectories::read(&path).unwrap();
+        let c = RidgingCase::default();
+        // the case's initial volume: a crash state holds only its last good record
+        let ch = Channel::scenario();
+        let last = t.times_s.len() - 1;
+        let s = score(
+            &c,
+            &ch,
+            &Pack::from_trajectories(&t, last),
+            c.initial_volume_m3(&ch),
+        );
+        let s = s.unwrap();
+        eprintln!(
+            "{}: {} records, last at day {:.2}",
+            path.display(),
+            t.times_s.len(),
+            t.times_s.last().unwrap() / 86_400.0
+        );
+        eprintln!("{}", serde_json::to_string_pretty(&s).unwrap());
     }
 
     #[test]
