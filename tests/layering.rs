@@ -17,7 +17,10 @@ const MARKER: &str = "## Layers";
 fn layers(lib: &str) -> Vec<Vec<String>> {
     let mut out = Vec::new();
     let mut lines = lib.lines().skip_while(|l| !l.contains(MARKER));
-    assert!(lines.next().is_some(), "src/lib.rs has no `{MARKER}` section");
+    assert!(
+        lines.next().is_some(),
+        "src/lib.rs has no `{MARKER}` section"
+    );
     for l in lines {
         let Some(doc) = l.strip_prefix("//!") else {
             break;
