@@ -153,6 +153,11 @@ impl Config {
         (end - self.start()).num_milliseconds() as f64 / 1000.0
     }
 
+    /// The full steps from the start to the end (the last may be short).
+    pub fn n_full_steps(&self) -> usize {
+        (self.duration_s() / self.time.full_step_s - 1e-9).ceil() as usize
+    }
+
     /// Shorten (or lengthen) the run to `days` days from the start.
     pub fn set_days(&mut self, days: f64) -> Result<()> {
         if !(days.is_finite() && (0.0..=1e6).contains(&days)) {

@@ -85,9 +85,7 @@ impl Simulation {
 
     /// Continue a run from a checkpoint.
     pub fn from_checkpoint(ck: &Checkpoint) -> Result<Simulation> {
-        let cfg = Config::from_toml_str(&ck.config_toml, &[])
-            .context("the configuration stored in the checkpoint")?;
-        let mut sim = Simulation::new(cfg)?;
+        let mut sim = Simulation::new(ck.config()?)?;
         let names = |e: &[Export]| e.iter().map(|x| x.name.clone()).collect::<Vec<_>>();
         if names(&sim.export) != names(&ck.export) {
             bail!(
@@ -121,6 +119,17 @@ impl Simulation {
 }
 
 impl Checkpoint {
+    /// The resolved configuration of the run.
+    pub fn config(&self) -> Result<Config> {
+        Config::from_toml_str(&self.config_toml, &[])
+            .context("the configuration stored in the checkpoint")
+    }
+
+    /// The full steps the run had taken.
+    pub fn full_steps_done(&self) -> usize {
+        self.steps.len()
+    }
+
     /// Write atomically to `path`.
     pub fn write(&self, path: &Path) -> Result<()> {
         let mut bytes = MAGIC.to_vec();

@@ -171,7 +171,7 @@ impl Simulation {
 
     /// Number of full steps in the run.
     pub fn n_full_steps(&self) -> usize {
-        (self.duration / self.cfg.time.full_step_s - 1e-9).ceil() as usize
+        self.cfg.n_full_steps()
     }
 
     /// The current generator set (cells at their present state, then coastal points).

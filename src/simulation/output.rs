@@ -48,18 +48,18 @@ pub struct Outputs {
 }
 
 impl Outputs {
-    /// The outputs of `sphice run` for `sim`; `history` (the command line) goes into the
-    /// NetCDF files.
-    pub fn standard(sim: &Simulation, history: &str) -> Outputs {
+    /// The outputs of `sphice run` for `sim`, with `meta` the global attributes of its
+    /// `trajectories.nc` ([`trajectory_meta`]).
+    pub fn standard(sim: &Simulation, meta: TrajectoryMeta) -> Outputs {
         let mut o = Outputs::default();
         o.add(Box::new(ConfigFile));
         o.add(Box::new(AssimilationSplit));
         o.add(Box::new(DomainFiles));
         if sim.cfg.output.trajectories {
-            o.add(Box::new(Trajectories::new(trajectory_meta(sim, history))));
+            o.add(Box::new(Trajectories::new(meta)));
         }
-        if sim.cfg.output.grid_spacing_m.is_some() {
-            o.add(Box::new(Grid));
+        if let Some(spacing) = sim.cfg.output.grid_spacing_m {
+            o.add(Box::new(Grid { spacing }));
         }
         o.add(Box::new(Budget));
         o.add(Box::new(Summary));
@@ -182,13 +182,14 @@ impl Writer for Trajectories {
 
 /// `grid.nc` (`output.grid_spacing_m`): u, v, h and A on a regular grid every
 /// `output.grid_interval_s`, from the written `trajectories.nc`, for a complete run.
-pub struct Grid;
+pub struct Grid {
+    /// Grid spacing, m.
+    pub spacing: f64,
+}
 
 impl Writer for Grid {
     fn finish(&mut self, sim: &Simulation, out: &Path, end: &RunEnd) -> Result<()> {
-        let Some(spacing) = sim.cfg.output.grid_spacing_m else {
-            return Ok(());
-        };
+        let spacing = self.spacing;
         if end.status != Status::Complete {
             return Ok(());
         }

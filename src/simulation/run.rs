@@ -104,9 +104,9 @@ pub fn run_to_dir_with(
         ),
     };
     let (cells_start, volume_start) = start;
-    let mut outputs = Outputs::standard(&sim, history);
-    outputs.start(&sim, out)?;
     let crash_meta = trajectory_meta(&sim, history);
+    let mut outputs = Outputs::standard(&sim, crash_meta.clone());
+    outputs.start(&sim, out)?;
     let mut interrupted: Option<std::path::PathBuf> = None;
     let outcome = {
         let mut all: Vec<&mut dyn Callback> = Vec::with_capacity(callbacks.len() + 1);

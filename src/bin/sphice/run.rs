@@ -9,7 +9,7 @@ use clap::Args;
 use sphice::config::DAY_S;
 use sphice::scenario;
 use sphice::simulation::checkpoint::Checkpoint;
-use sphice::simulation::{RunFrom, RunOptions, Simulation, run_to_dir_with};
+use sphice::simulation::{RunFrom, RunOptions, run_to_dir_with};
 
 use crate::progress::Progress;
 use crate::signals::stop_on_signal;
@@ -151,12 +151,9 @@ fn run(
 fn run_from(from: RunFrom, out: &Path, opts: &RunOptions) -> Result<()> {
     let (cfg, done) = match &from {
         RunFrom::Start(cfg) => (cfg.clone(), 0),
-        RunFrom::Checkpoint(ck) => {
-            let sim = Simulation::from_checkpoint(ck)?;
-            (sim.cfg.clone(), sim.steps.len())
-        }
+        RunFrom::Checkpoint(ck) => (ck.config()?, ck.full_steps_done()),
     };
-    let total = Simulation::new(cfg.clone())?.n_full_steps();
+    let total = cfg.n_full_steps();
     let history = std::env::args().collect::<Vec<_>>().join(" ");
     eprintln!(
         "[sphice] scenario `{}`: {} to {}, output in {}",
