@@ -55,7 +55,8 @@ pub use crate::geo::{
 pub use crate::integrate::{IntegratorKind, Ros2Jacobian, StepControl};
 pub use crate::rheology::{PressureKind, RheologyKind};
 pub use crate::sph::{
-    AdvectKind, IceSmoothing, KernelKind, SphConfig, StressInterpolation, StressRefKind,
+    AdvectKind, IceSmoothing, KernelKind, Scheme, SphConfig, StressInterpolation, StressRefKind,
+    WallKind,
 };
 pub use crate::thermo::{DivergenceUpdate, MonthInterpolation, ThermoConfig, ThermoSources};
 

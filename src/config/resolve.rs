@@ -5,7 +5,7 @@
 
 use super::{Config, IceInit};
 use crate::forcing::{NETCDF_WIND_DRAG, NETCDF_WIND_TURNING_DEG, VectorFieldConfig};
-use crate::sph::IceSmoothing;
+use crate::sph::{IceSmoothing, Scheme};
 
 impl Config {
     /// Fill every optional length from the cell spacing Δx in Table 1's ratios.
@@ -23,7 +23,12 @@ impl Config {
                 *o = Some(v);
             }
         };
+        let consistent = self.sph.scheme == Scheme::Consistent;
         fill(&mut self.sph.length_scale_m, 1.5 * dx);
+        fill(&mut self.sph.support_m, 2.5 * dx);
+        // the paper smooths as a stabiliser; the consistent scheme's stress dissipates itself
+        self.sph.smooth_velocity.get_or_insert(!consistent);
+        self.sph.smooth_ice.get_or_insert(!consistent);
         fill(&mut self.sph.smoothing_length_m, dx);
         let l = self.sph.length_scale_m.expect("just filled");
         fill(&mut self.sph.advect_length_m, l);
@@ -34,7 +39,11 @@ impl Config {
         fill(&mut self.domain.min_coast_distance_m, 0.5 * dx);
         fill(&mut self.physics.coast_force_length_m, 0.25 * dx);
         fill(&mut self.physics.coast_force_rmin_m, 0.025 * dx);
-        fill(&mut self.physics.coast_force_rcut_m, 2.0 * dx);
+        // with boundary particles holding the ice, the coastal force only stops penetration
+        fill(
+            &mut self.physics.coast_force_rcut_m,
+            if consistent { 0.1 * dx } else { 2.0 * dx },
+        );
         fill(&mut self.cells.create_distance_m, 0.75 * dx);
         fill(&mut self.watchdog.min_substep_s, self.time.min_substep_s);
         if let IceInit::Gridded {

@@ -3,7 +3,11 @@
 //! force; and the [`CellSystem`] that hands the cell ODEs to the RKF45 integrator, updating
 //! h, A and area after each accepted sub-step (eqs 10–11).
 
+mod consistent;
+
 use rayon::prelude::*;
+
+pub use consistent::{Consistent, Evaluated, Frame};
 
 use crate::cells::Cells;
 use crate::config::{
@@ -66,6 +70,9 @@ pub struct MomentumParams {
     pub coast_area: f64,
     /// Coastal point spacing, m.
     pub coast_spacing: f64,
+    /// The coastal force's value at R_cut, subtracted so it falls to zero there: zero with the
+    /// paper's scheme, F (L_coast/R_cut)² with the consistent one (a penetration force only).
+    pub coast_floor: f64,
 }
 
 impl MomentumParams {
@@ -100,6 +107,15 @@ impl MomentumParams {
             coast_a: p.coast_a,
             coast_area: cfg.domain.coast_area_m2.expect("resolved"),
             coast_spacing: spacing,
+            coast_floor: match cfg.sph.scheme {
+                crate::config::Scheme::LindsayStern => 0.0,
+                crate::config::Scheme::Consistent => {
+                    p.coast_force_n_m2
+                        * (p.coast_force_length_m.expect("resolved")
+                            / p.coast_force_rcut_m.expect("resolved"))
+                        .powi(2)
+                }
+            },
         }
     }
 }
@@ -145,6 +161,9 @@ pub struct Dynamics {
     pub advect_coast: bool,
     /// Time discretisation of the divergence terms of h, A and area.
     pub divergence_update: DivergenceUpdate,
+    /// The consistent scheme's kernel and boundary particles (`sph.scheme = "consistent"`,
+    /// docs/model.md §13); `None` with the paper's scheme.
+    pub consistent: Option<Consistent>,
     /// Whether [`CellSystem::local_jacobian`] adds each cell's stress self-coupling
     /// ([`Dynamics::stress_self_jacobian`]) to the water drag (`time.ros2_jacobian`).
     pub implicit_stress: bool,
@@ -352,6 +371,15 @@ impl Dynamics {
                 longest = longest.max(dx.hypot(dy));
             }
         }
+        let consistent = (cfg.sph.scheme == crate::config::Scheme::Consistent).then(|| {
+            Consistent::new(
+                cfg.sph.support_m.expect("resolved"),
+                cfg.sph.wall,
+                &basin,
+                [cfg.grid.x0_m, cfg.grid.y0_m],
+                cfg.grid.dx_m,
+            )
+        });
         Dynamics {
             params,
             kernel,
@@ -364,6 +392,7 @@ impl Dynamics {
             advect_kernel,
             advect_coast: cfg.sph.advect_coast,
             divergence_update: cfg.thermo.divergence_update,
+            consistent,
             implicit_stress: cfg.time.ros2_jacobian == crate::config::Ros2Jacobian::DragAndStress,
             coriolis: CoriolisTable::new(Projection::from_section(&cfg.geo)),
             coast_index,
@@ -501,7 +530,7 @@ impl Dynamics {
             if r > p.coast_rcut {
                 return [0.0, 0.0];
             }
-            let full = p.coast_force * (p.coast_length / p.coast_rmin).powi(2);
+            let full = p.coast_force * (p.coast_length / p.coast_rmin).powi(2) - p.coast_floor;
             if r < 1e-9 {
                 return [full * normal[0], full * normal[1]];
             }
@@ -514,10 +543,11 @@ impl Dynamics {
                 );
                 let dl = dx.hypot(dy).max(1e-12);
                 let r_eff = (r - depth).max(p.coast_rmin);
-                let mag = p.coast_force * (p.coast_length / r_eff).powi(2);
+                let mag = p.coast_force * (p.coast_length / r_eff).powi(2) - p.coast_floor;
                 return [mag * dx / dl, mag * dy / dl];
             }
-            let mag = p.coast_force * (p.coast_length / r.max(p.coast_rmin)).powi(2);
+            let mag =
+                p.coast_force * (p.coast_length / r.max(p.coast_rmin)).powi(2) - p.coast_floor;
             return [mag * nx / r, mag * ny / r];
         }
         if r > p.coast_rcut || r == 0.0 {
@@ -531,10 +561,10 @@ impl Dynamics {
             && r < 2.0 * p.coast_spacing
             && self.basin.is_behind_wall(x, y)
         {
-            let mag = p.coast_force * (p.coast_length / p.coast_rmin).powi(2);
+            let mag = p.coast_force * (p.coast_length / p.coast_rmin).powi(2) - p.coast_floor;
             return [mag * normal[0], mag * normal[1]];
         }
-        let mag = p.coast_force * (p.coast_length / r.max(p.coast_rmin)).powi(2);
+        let mag = p.coast_force * (p.coast_length / r.max(p.coast_rmin)).powi(2) - p.coast_floor;
         [mag * nx / r, mag * ny / r]
     }
 
@@ -766,7 +796,7 @@ impl Dynamics {
         near_coast: bool,
     ) -> [f64; 4] {
         let tm = self.terms_near(t, i, nb, pts, near_coast);
-        self.derivative_from_terms(&tm, i, pts, h)
+        self.derivative_from_terms(&tm, [pts.u[i], pts.v[i]], h)
     }
 
     /// [`Dynamics::derivative`] and, with a stress, [`Dynamics::stress_self_jacobian`] from the
@@ -782,14 +812,13 @@ impl Dynamics {
     ) -> ([f64; 4], Option<[[f64; 2]; 2]>) {
         let (tm, sums) = self.terms_with_sums(t, i, nb, pts, near_coast);
         (
-            self.derivative_from_terms(&tm, i, pts, h),
+            self.derivative_from_terms(&tm, [pts.u[i], pts.v[i]], h),
             sums.map(|s| self.self_jacobian_from_sums(&s, tm.stress_div, i, pts, h)),
         )
     }
 
-    fn derivative_from_terms(&self, tm: &Terms, i: usize, pts: &Points, h: f64) -> [f64; 4] {
+    fn derivative_from_terms(&self, tm: &Terms, [u, v]: [f64; 2], h: f64) -> [f64; 4] {
         let m = self.params.rho_ice * h.max(self.params.h_min);
-        let (u, v) = (pts.u[i], pts.v[i]);
         [
             tm.advect[0],
             tm.advect[1],
@@ -800,6 +829,67 @@ impl Dynamics {
 }
 
 impl Dynamics {
+    /// The momentum terms of a cell at (`x`, `y`) with velocity `u` under the consistent
+    /// scheme, whose stress divergence `stress_div` (N/m²) comes from [`Consistent::evaluate`]:
+    /// the cell moves with its own velocity; the coastal force only where `near_coast`.
+    pub fn consistent_terms(
+        &self,
+        t: f64,
+        [x, y]: [f64; 2],
+        u: [f64; 2],
+        stress_div: [f64; 2],
+        near_coast: bool,
+    ) -> Terms {
+        let p = &self.params;
+        Terms {
+            stress_div,
+            air: air_stress(p, self.wind.at(t, x, y)),
+            water: water_stress(p, self.ocean.at(t, x, y), u),
+            coast: if near_coast {
+                self.coast_force(x, y)
+            } else {
+                [0.0; 2]
+            },
+            advect: u,
+            f: self.f_at(x, y),
+        }
+    }
+
+    /// The consistent scheme's stress terms at the cells' state `y` (strain rates, forces and
+    /// dissipation), or `None` with the paper's scheme or without a stress.
+    pub fn consistent_stress(
+        &self,
+        frame: &Frame,
+        cells: &Cells,
+        y: &[f64],
+        drift: &[[f64; 2]],
+        force: bool,
+    ) -> Option<Evaluated> {
+        let c = self.consistent.as_ref()?;
+        if force && !self.rheology.has_stress() {
+            return None;
+        }
+        Some(c.evaluate(frame, self.rheology.as_ref(), cells, y, drift, force))
+    }
+
+    /// Time derivative of (x, y, u, v) of cell `i` under the consistent scheme, with the
+    /// stress force `force` (N) on it.
+    pub fn consistent_derivative(
+        &self,
+        t: f64,
+        s: &[f64],
+        cells: &Cells,
+        i: usize,
+        force: [f64; 2],
+        near_coast: bool,
+    ) -> [f64; 4] {
+        let a = cells.area[i];
+        let u = [s[2], s[3]];
+        let tm =
+            self.consistent_terms(t, [s[0], s[1]], u, [force[0] / a, force[1] / a], near_coast);
+        self.derivative_from_terms(&tm, u, cells.h[i])
+    }
+
     /// ∂(du/dt, dv/dt)/∂t of a cell at (x, y) with velocity `u` and thickness `h`: the
     /// tendency of the wind and water stresses as the forcing fields change in time, by a
     /// forward difference over 60 s (exact within a piece of the fields' piecewise-linear
@@ -920,6 +1010,9 @@ pub struct CellSystem<'a> {
     pub coast_clear: Vec<[f64; 3]>,
     /// The assimilation's nudge of each cell over the full step (empty: none).
     pub nudge: &'a [crate::assimilate::Nudge],
+    /// The consistent scheme's boundary particles in reach over the full step (`None` with the
+    /// paper's scheme).
+    pub frame: Option<Frame>,
 }
 
 impl<'a> CellSystem<'a> {
@@ -982,6 +1075,10 @@ impl<'a> CellSystem<'a> {
         volume_sources: &'a mut [f64; 2],
     ) -> Self {
         let coast_clear = Self::coast_clearances(dynamics, cells);
+        let frame = dynamics
+            .consistent
+            .as_ref()
+            .map(|c| c.frame(&cells.x, &cells.y));
         CellSystem {
             dynamics,
             cells,
@@ -990,6 +1087,7 @@ impl<'a> CellSystem<'a> {
             volume_sources,
             coast_clear,
             nudge: &[],
+            frame,
         }
     }
 
@@ -1016,6 +1114,10 @@ impl OdeSystem for CellSystem<'_> {
     }
 
     fn rhs(&self, t: f64, y: &[f64], dydt: &mut [f64]) {
+        if let Some(frame) = &self.frame {
+            self.consistent_rhs(frame, t, y, dydt);
+            return;
+        }
         let mut pts = Points::default();
         self.dynamics.points(self.cells, y, &mut pts);
         let (cells, dynamics, nl) = (&*self.cells, self.dynamics, self.neighbours);
@@ -1035,8 +1137,7 @@ impl OdeSystem for CellSystem<'_> {
         }
         let (pts, nl) = (&pts, self.neighbours);
         let blocks = (0..cells.len()).into_par_iter().map(|i| {
-            let js = dynamics
-                .implicit_stress
+            let js = (dynamics.implicit_stress && self.frame.is_none())
                 .then(|| dynamics.stress_self_jacobian(i, nl.of(i), pts, cells.h[i]))
                 .flatten();
             self.block(t, i, y, js)
@@ -1046,7 +1147,7 @@ impl OdeSystem for CellSystem<'_> {
 
     fn rhs_and_local_jacobian(&self, t: f64, y: &[f64], dydt: &mut [f64], out: &mut Vec<Block2>) {
         let dynamics = self.dynamics;
-        if !dynamics.implicit_stress {
+        if !dynamics.implicit_stress || self.frame.is_some() {
             self.rhs(t, y, dydt);
             self.local_jacobian(t, y, out);
             return;
@@ -1080,20 +1181,20 @@ impl OdeSystem for CellSystem<'_> {
     }
 
     fn accepted(&mut self, t: f64, dt: f64, y: &[f64]) -> Result<(), String> {
-        let mut pts = std::mem::take(&mut self.scratch);
-        self.dynamics.points(self.cells, y, &mut pts);
         let dynamics = self.dynamics;
-        let nl = self.neighbours;
-        // the cells move with u plus the assimilation's drift correction: continuity (the
-        // divergence of h, A and area) follows the whole motion
-        for (i, n) in self.nudge.iter().enumerate() {
-            pts.u[i] += n.drift[0];
-            pts.v[i] += n.drift[1];
-        }
-        let div: Vec<f64> = (0..self.cells.len())
-            .into_par_iter()
-            .map(|i| dynamics.divergence(i, nl.of(i), &pts))
-            .collect();
+        let div = match &self.frame {
+            Some(frame) => {
+                let drift: Vec<[f64; 2]> = self.nudge.iter().map(|n| n.drift).collect();
+                dynamics
+                    .consistent_stress(frame, self.cells, y, &drift, false)
+                    .expect("the consistent scheme")
+                    .strain
+                    .iter()
+                    .map(|e| e.xx + e.yy)
+                    .collect()
+            }
+            None => self.paper_divergence(y),
+        };
         let c = &mut *self.cells;
         for (i, &d) in div.iter().enumerate() {
             let s = dynamics
@@ -1127,8 +1228,43 @@ impl OdeSystem for CellSystem<'_> {
             }
         }
         c.unpack(y);
-        self.scratch = pts;
         Ok(())
+    }
+}
+
+impl CellSystem<'_> {
+    /// The right-hand side under the consistent scheme: one evaluation of the stress over all
+    /// particles, then each cell's momentum balance.
+    fn consistent_rhs(&self, frame: &Frame, t: f64, y: &[f64], dydt: &mut [f64]) {
+        let (cells, dynamics) = (&*self.cells, self.dynamics);
+        let stress = dynamics.consistent_stress(frame, cells, y, &[], true);
+        dydt.par_chunks_mut(4).enumerate().for_each(|(i, out)| {
+            let near = self.near_coast(i, y);
+            let f = stress.as_ref().map_or([0.0; 2], |s| s.force[i]);
+            let s = &y[4 * i..4 * i + 4];
+            let mut d = dynamics.consistent_derivative(t, s, cells, i, f, near);
+            self.add_nudge(i, y, &mut d);
+            out.copy_from_slice(&d);
+        });
+    }
+
+    /// The divergence of every cell at state `y` by the paper's sums (eq 5), the cells moving
+    /// with u plus the assimilation's drift correction: continuity (the divergence of h, A and
+    /// area) follows the whole motion.
+    fn paper_divergence(&mut self, y: &[f64]) -> Vec<f64> {
+        let mut pts = std::mem::take(&mut self.scratch);
+        self.dynamics.points(self.cells, y, &mut pts);
+        let (dynamics, nl) = (self.dynamics, self.neighbours);
+        for (i, n) in self.nudge.iter().enumerate() {
+            pts.u[i] += n.drift[0];
+            pts.v[i] += n.drift[1];
+        }
+        let div = (0..self.cells.len())
+            .into_par_iter()
+            .map(|i| dynamics.divergence(i, nl.of(i), &pts))
+            .collect();
+        self.scratch = pts;
+        div
     }
 }
 

@@ -63,7 +63,8 @@ impl Simulation {
     /// Shepard-normalised, coastal points excluded), all from the pre-smoothing fields.
     pub fn smooth(&mut self) {
         let sph = &self.cfg.sph;
-        if !(sph.smooth_velocity || sph.smooth_ice) {
+        let (smooth_velocity, smooth_ice) = (sph.smooths_velocity(), sph.smooths_ice());
+        if !(smooth_velocity || smooth_ice) {
             return;
         }
         let pts = self.points();
@@ -90,14 +91,14 @@ impl Simulation {
                 [vel(&pts.u), vel(&pts.v), ice(&pts.h), ice(&pts.conc)]
             })
             .collect();
-        let conserving = (sph.smooth_ice && rule == IceSmoothing::Conserving)
+        let conserving = (smooth_ice && rule == IceSmoothing::Conserving)
             .then(|| conserving_smooth(&kern, nl, &pts));
         for (i, s) in new.into_iter().enumerate() {
-            if sph.smooth_velocity {
+            if smooth_velocity {
                 self.cells.u[i] = s[0];
                 self.cells.v[i] = s[1];
             }
-            if sph.smooth_ice {
+            if smooth_ice {
                 let (h, a) = match &conserving {
                     Some((h, a)) => (h[i], a[i]),
                     None => (s[2], s[3]),

@@ -288,7 +288,7 @@ fn conserving_ice_smoothing_keeps_volume_where_shepard_makes_it() {
     let run = |rule: IceSmoothing, uniform: bool| {
         let mut cfg = crate::scenario::read("free-drift", &[]).unwrap();
         cfg.sph.ice_smoothing = rule;
-        cfg.sph.smooth_velocity = false;
+        cfg.sph.smooth_velocity = Some(false);
         let mut sim = Simulation::new(cfg).unwrap();
         let c = &mut sim.cells;
         for i in 0..c.len() {

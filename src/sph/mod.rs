@@ -15,7 +15,8 @@ pub mod wendland;
 
 pub use consistent::{ConsistentOperator, Evaluation, MIN_EIGENVALUE, SymTensor};
 pub use options::{
-    AdvectKind, IceSmoothing, KernelKind, SphConfig, StressInterpolation, StressRefKind,
+    AdvectKind, IceSmoothing, KernelKind, Scheme, SphConfig, StressInterpolation, StressRefKind,
+    WallKind,
 };
 pub use wendland::Wendland;
 

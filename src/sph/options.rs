@@ -55,20 +55,58 @@ pub enum AdvectKind {
     Own,
 }
 
+/// The discretisation of strain rates, stress divergence and continuity (docs/model.md §4, §13).
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Scheme {
+    /// The paper's sums: Gaussian kernel over the 20 nearest neighbours, strain rates at four
+    /// stress points around each cell, the coastal points as thick ice at rest, the SPH
+    /// advecting velocity (docs/model.md §2–§4). The keys `stress_interpolation`,
+    /// `gradient_correction`, `stress_ref`, `advect`, `advect_length_m` and `advect_coast`
+    /// belong to it.
+    #[default]
+    LindsayStern,
+    /// The consistent operator pair (docs/model.md §13): Wendland C2 kernel over every
+    /// particle within `support_m`, corrected strain rates at the cells and the stress force
+    /// as their exact negative adjoint (momentum-conserving and dissipative), continuity with
+    /// the same divergence, and boundary particles on land (`wall`) that hold the ice without
+    /// pushing it.
+    Consistent,
+}
+
+/// How the boundary particles of the consistent scheme move (docs/model.md §13.4).
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum WallKind {
+    /// At rest: the ice sticks to the coast (u = 0 on land, as Eulerian VP models have it).
+    #[default]
+    NoSlip,
+    /// The tangential part of the nearby ice's mean velocity: no flux through the coast and
+    /// no tangential drag on the ice.
+    FreeSlip,
+}
+
 /// SPH operator settings (docs/model.md §2).
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct SphConfig {
+    /// The discretisation (docs/model.md §13 **[choice]**).
+    pub scheme: Scheme,
+    /// Support radius of the consistent scheme's Wendland kernel, m (default 2.5Δx).
+    pub support_m: Option<f64>,
+    /// How the consistent scheme's boundary particles move.
+    pub wall: WallKind,
     /// Kernel convention.
     pub kernel: KernelKind,
     /// SPH length scale L for strain rates and interpolation, m (Table 1: 150 km; default 1.5Δx).
     pub length_scale_m: Option<f64>,
     /// Smoothing length scale L_smth, m (Table 1: 100 km; default Δx).
     pub smoothing_length_m: Option<f64>,
-    /// Smooth velocities once per full step (false = the "L_smth none" row of Table 2).
-    pub smooth_velocity: bool,
-    /// Smooth h and A once per full step.
-    pub smooth_ice: bool,
+    /// Smooth velocities once per full step (false = the "L_smth none" row of Table 2; default
+    /// true with the paper's scheme, false with the consistent one, whose stress dissipates).
+    pub smooth_velocity: Option<bool>,
+    /// Smooth h and A once per full step (default as `smooth_velocity`).
+    pub smooth_ice: Option<bool>,
     /// Number of neighbours (Table 1: 20).
     pub neighbours: usize,
     /// Shepard-normalise the velocity smoothing sums **[choice]** false.
@@ -114,11 +152,14 @@ pub enum IceSmoothing {
 impl Default for SphConfig {
     fn default() -> Self {
         Self {
+            scheme: Scheme::default(),
+            support_m: None,
+            wall: WallKind::default(),
             kernel: KernelKind::Gaussian,
             length_scale_m: None,
             smoothing_length_m: None,
-            smooth_velocity: true,
-            smooth_ice: true,
+            smooth_velocity: None,
+            smooth_ice: None,
             neighbours: 20,
             shepard: false,
             stress_interpolation: StressInterpolation::default(),
@@ -134,11 +175,30 @@ impl Default for SphConfig {
 }
 
 impl SphConfig {
+    /// Whether velocities are smoothed once per full step (resolved).
+    pub fn smooths_velocity(&self) -> bool {
+        self.smooth_velocity.expect("resolved")
+    }
+
+    /// Whether h and A are smoothed once per full step (resolved).
+    pub fn smooths_ice(&self) -> bool {
+        self.smooth_ice.expect("resolved")
+    }
+
     /// Check the resolved lengths and the neighbour count; errors name the key.
     pub fn check(&self) -> Result<()> {
         resolved("sph.length_scale_m", self.length_scale_m)?;
         resolved("sph.smoothing_length_m", self.smoothing_length_m)?;
         resolved("sph.advect_length_m", self.advect_length_m)?;
+        resolved("sph.support_m", self.support_m)?;
+        for (key, v) in [
+            ("smooth_velocity", self.smooth_velocity),
+            ("smooth_ice", self.smooth_ice),
+        ] {
+            if v.is_none() {
+                bail!("config key `sph.{key}` was not resolved");
+            }
+        }
         if self.neighbours < 3 {
             bail!(
                 "config key `sph.neighbours` must be at least 3, got {}",
