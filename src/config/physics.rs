@@ -40,6 +40,10 @@ pub struct PhysicsConfig {
     pub pressure: PressureKind,
     /// Rheology law.
     pub rheology: RheologyKind,
+    /// Bulk viscosity ζ of `rheology = "linear-viscous"`, kg/s.
+    pub linear_zeta: f64,
+    /// Shear viscosity η of `rheology = "linear-viscous"`, kg/s.
+    pub linear_eta: f64,
     /// Thin-ice regularisation: h in 1/(ρ_i h) is at least this, m **[choice]** 0.05.
     pub h_min_m: f64,
     /// How f is found.
@@ -80,6 +84,8 @@ impl Default for PhysicsConfig {
             zeta_min: 0.0,
             pressure: PressureKind::Hibler79,
             rheology: RheologyKind::ViscousPlastic,
+            linear_zeta: 1e12,
+            linear_eta: 2.5e11,
             h_min_m: 0.05,
             coriolis: CoriolisKind::Latitude,
             coriolis_f: 1.46e-4,
@@ -110,6 +116,10 @@ impl PhysicsConfig {
 
     /// The rheology law `physics.rheology` asks for.
     pub fn rheology_law(&self) -> Box<dyn Rheology> {
-        rheology::new(self.rheology, self.viscous_plastic())
+        let lin = rheology::LinearViscous {
+            zeta: self.linear_zeta,
+            eta: self.linear_eta,
+        };
+        rheology::new(self.rheology, self.viscous_plastic(), lin)
     }
 }

@@ -37,6 +37,19 @@ pub struct TimeConfig {
     /// drag and any nudging) or `drag-and-stress` (and the cell's own stress self-coupling
     /// where it damps).
     pub ros2_jacobian: Ros2Jacobian,
+    /// Largest step of `integrator = "implicit"`, s **[choice]** 3600.
+    pub implicit_step_s: f64,
+    /// Most outer (Picard) iterations of an implicit step before it is retried at half the
+    /// size **[choice]** 100.
+    pub picard_max_iterations: usize,
+    /// An implicit step has converged when the RMS momentum residual over the cells is at most
+    /// this fraction of the RMS wind stress (at least 0.01 N/m²) **[choice]** 1e-3.
+    pub picard_tol: f64,
+    /// Each linear solve of an implicit step stops at this fraction of the outer residual
+    /// **[choice]** 0.01.
+    pub krylov_tol: f64,
+    /// Most BiCGSTAB iterations per linear solve **[choice]** 1000.
+    pub krylov_max_iterations: usize,
 }
 
 impl Default for TimeConfig {
@@ -54,6 +67,11 @@ impl Default for TimeConfig {
             integrator: IntegratorKind::Rkf45,
             step_control: StepControl::Elementary,
             ros2_jacobian: Ros2Jacobian::Drag,
+            implicit_step_s: 3600.0,
+            picard_max_iterations: 100,
+            picard_tol: 1e-3,
+            krylov_tol: 1e-2,
+            krylov_max_iterations: 1000,
         }
     }
 }

@@ -20,6 +20,22 @@ impl Config {
         positive("time.initial_substep_s", t.initial_substep_s)?;
         positive("time.min_substep_s", t.min_substep_s)?;
         positive("time.neighbour_refresh_s", t.neighbour_refresh_s)?;
+        positive("time.implicit_step_s", t.implicit_step_s)?;
+        positive("time.picard_tol", t.picard_tol)?;
+        positive("time.krylov_tol", t.krylov_tol)?;
+        if t.picard_max_iterations == 0 || t.krylov_max_iterations == 0 {
+            bail!(
+                "config keys `time.picard_max_iterations` and `time.krylov_max_iterations` must be at least 1"
+            );
+        }
+        if t.integrator == IntegratorKind::Implicit
+            && self.sph.scheme != crate::config::Scheme::Consistent
+        {
+            bail!(
+                "config key `time.integrator` = \"implicit\" needs `sph.scheme` = \"consistent\" \
+                 (the paper's four-point sums have no implicit solve)"
+            );
+        }
         if t.max_substeps == 0 {
             bail!("config key `time.max_substeps` must be at least 1");
         }
@@ -50,6 +66,8 @@ impl Config {
         positive("physics.zeta_max_factor_s", p.zeta_max_factor_s)?;
         positive("physics.delta_min", p.delta_min)?;
         nonneg("physics.zeta_min", p.zeta_min)?;
+        nonneg("physics.linear_zeta", p.linear_zeta)?;
+        nonneg("physics.linear_eta", p.linear_eta)?;
         positive("physics.h_min_m", p.h_min_m)?;
         nonneg("physics.coast_force_n_m2", p.coast_force_n_m2)?;
         positive("physics.coast_h_m", p.coast_h_m)?;

@@ -16,7 +16,7 @@ use rayon::prelude::*;
 
 use crate::cells::Cells;
 use crate::geo::Basin;
-use crate::rheology::{Rheology, StrainRate};
+use crate::rheology::{Rheology, StrainRate, Viscosities};
 use crate::sph::{ConsistentOperator, Kernel, NearestPoint, SymTensor, WallKind, Wendland};
 
 /// The consistent scheme's fixed parts: kernel, wall rule and boundary particles.
@@ -57,8 +57,8 @@ impl Consistent {
     /// The scheme for a basin: Wendland support `support` (m), lattice origin (`x0`, `y0`) of
     /// the cells (m) and their spacing `dx` (m), wall rule `wall`.
     pub fn new(support: f64, wall: WallKind, basin: &Basin, origin: [f64; 2], dx: f64) -> Self {
-        let b = 0.5 * dx;
-        let (bx, by, normal) = boundary_lattice(basin, origin, dx, b, support + b);
+        let b = dx;
+        let (bx, by, normal) = boundary_lattice(basin, origin, dx, b, support);
         let tree = (!bx.is_empty()).then(|| {
             let e: Vec<[f64; 2]> = bx.iter().zip(&by).map(|(&x, &y)| [x, y]).collect();
             ImmutableKdTree::new_from_slice(&e).expect("fewer than 2^32 points")
@@ -117,6 +117,71 @@ impl Consistent {
         }
     }
 
+    /// The particle set of the cells at positions `state` (x, y, u, v per cell) with the h, A
+    /// and areas of `cells`, and the boundary particles of `frame`.
+    pub fn geometry(&self, frame: &Frame, cells: &Cells, state: &[f64]) -> Geometry {
+        let n = cells.len();
+        let nb = frame.active.len();
+        let mut x = Vec::with_capacity(n + nb);
+        let mut y = Vec::with_capacity(n + nb);
+        for i in 0..n {
+            x.push(state[4 * i]);
+            y.push(state[4 * i + 1]);
+        }
+        let mut tangent = Vec::with_capacity(nb);
+        for &k in &frame.active {
+            x.push(self.bx[k as usize]);
+            y.push(self.by[k as usize]);
+            let nk = self.normal[k as usize];
+            tangent.push([-nk[1], nk[0]]);
+        }
+        let mut vol = cells.area.clone();
+        vol.resize(n + nb, self.bvol);
+        let op = ConsistentOperator::new(&self.kernel, self.kernel.support(), &x, &y, &vol);
+        // each boundary particle's Shepard weights over the cells in its support
+        let kern = &self.kernel;
+        let weights: Vec<Vec<(u32, f64)>> = (n..n + nb)
+            .into_par_iter()
+            .map(|p| {
+                let mut w: Vec<(u32, f64)> = op
+                    .neighbours(p)
+                    .iter()
+                    .take_while(|&&j| (j as usize) < n) // ascending: cells first
+                    .map(|&j| {
+                        let ju = j as usize;
+                        let (dx, dy) = (x[p] - x[ju], y[p] - y[ju]);
+                        (j, vol[ju] * kern.w(dx * dx + dy * dy))
+                    })
+                    .collect();
+                let sum: f64 = w.iter().map(|e| e.1).sum();
+                if sum > 0.0 {
+                    for e in &mut w {
+                        e.1 /= sum;
+                    }
+                } else {
+                    w.clear();
+                }
+                w
+            })
+            .collect();
+        let mut h = cells.h.clone();
+        let mut a = cells.conc.clone();
+        for w in &weights {
+            h.push(w.iter().map(|&(j, w)| w * cells.h[j as usize]).sum());
+            a.push(w.iter().map(|&(j, w)| w * cells.conc[j as usize]).sum());
+        }
+        Geometry {
+            n,
+            wall: self.wall,
+            op,
+            vol,
+            h,
+            a,
+            weights,
+            tangent,
+        }
+    }
+
     /// The strain rates of the cells at positions and velocities `state` (x, y, u, v per cell)
     /// with the h, A and areas of `cells`, and, with `force`, the stress force of `rheology`
     /// on each cell. `drift` (empty, or one per cell) is added to the cells' velocities in the
@@ -130,144 +195,196 @@ impl Consistent {
         drift: &[[f64; 2]],
         force: bool,
     ) -> Evaluated {
+        let g = self.geometry(frame, cells, state);
         let n = cells.len();
-        let nb = frame.active.len();
-        let mut x = Vec::with_capacity(n + nb);
-        let mut y = Vec::with_capacity(n + nb);
-        let mut u = Vec::with_capacity(n + nb);
-        let mut v = Vec::with_capacity(n + nb);
+        let (mut u, mut v) = (Vec::with_capacity(n), Vec::with_capacity(n));
         for i in 0..n {
             let d = drift.get(i).copied().unwrap_or([0.0; 2]);
-            x.push(state[4 * i]);
-            y.push(state[4 * i + 1]);
             u.push(state[4 * i + 2] + d[0]);
             v.push(state[4 * i + 3] + d[1]);
         }
-        for &k in &frame.active {
-            x.push(self.bx[k as usize]);
-            y.push(self.by[k as usize]);
-        }
-        let mut vol = cells.area.clone();
-        vol.resize(n + nb, self.bvol);
-        let op = ConsistentOperator::new(&self.kernel, self.kernel.support(), &x, &y, &vol);
-        // each boundary particle's Shepard weights sum, its h, A and mean cell velocity
-        let kern = &self.kernel;
-        let mean: Vec<[f64; 5]> = (n..n + nb)
-            .into_par_iter()
-            .map(|p| {
-                let mut s = [0.0; 5];
-                for &j in op.neighbours(p) {
-                    let j = j as usize;
-                    if j >= n {
-                        break; // ascending: the rest are boundary particles
-                    }
-                    let (dx, dy) = (x[p] - x[j], y[p] - y[j]);
-                    let w = vol[j] * kern.w(dx * dx + dy * dy);
-                    s[0] += w;
-                    s[1] += w * cells.h[j];
-                    s[2] += w * cells.conc[j];
-                    s[3] += w * u[j];
-                    s[4] += w * v[j];
-                }
-                s
-            })
-            .collect();
-        let mut h = cells.h.clone();
-        let mut a = cells.conc.clone();
-        for (q, s) in mean.iter().enumerate() {
-            let (hq, aq, uq, vq) = if s[0] > 0.0 {
-                (s[1] / s[0], s[2] / s[0], s[3] / s[0], s[4] / s[0])
-            } else {
-                (0.0, 0.0, 0.0, 0.0)
-            };
-            h.push(hq);
-            a.push(aq);
-            match self.wall {
-                WallKind::NoSlip => {
-                    u.push(0.0);
-                    v.push(0.0);
-                }
-                WallKind::FreeSlip => {
-                    let t = self.tangent(frame.active[q]);
-                    let ut = uq * t[0] + vq * t[1];
-                    u.push(ut * t[0]);
-                    v.push(ut * t[1]);
-                }
-            }
-        }
-        let strain = op.strain_rates(&u, &v);
+        let released = g.released(&u, &v);
+        let strain = g.strain_rates_with(&u, &v, &released);
         if !force {
             return Evaluated {
                 strain: strain[..n].to_vec(),
                 ..Default::default()
             };
         }
-        let stress: Vec<SymTensor> = strain
+        let stress = g.stresses(rheology, &strain);
+        Evaluated {
+            dissipation_w: g.dissipation(&stress, &strain),
+            force: g.cell_forces(&stress, &released),
+            strain: strain[..n].to_vec(),
+        }
+    }
+}
+
+/// The cells and boundary particles of one evaluation: the operator on their positions, and
+/// what the boundary particles take from the cells (h, A, and the velocity by [`WallKind`]).
+pub struct Geometry {
+    /// Number of cells (the first particles).
+    n: usize,
+    wall: WallKind,
+    op: ConsistentOperator,
+    /// Volumes, h and A of all particles.
+    vol: Vec<f64>,
+    h: Vec<f64>,
+    a: Vec<f64>,
+    /// Per boundary particle, its normalised Shepard weights over the cells (empty: none).
+    weights: Vec<Vec<(u32, f64)>>,
+    /// Per boundary particle, the unit tangent of the coast.
+    tangent: Vec<[f64; 2]>,
+}
+
+impl Geometry {
+    /// Number of cells.
+    pub fn n_cells(&self) -> usize {
+        self.n
+    }
+
+    /// The operator over cells and boundary particles.
+    pub fn operator(&self) -> &ConsistentOperator {
+        &self.op
+    }
+
+    /// Which boundary particles the ice is leaving at the cells' velocities (`u`, `v`): those
+    /// whose Shepard mean cell velocity points away from the land. The wall holds ice that
+    /// presses on it but has no tensile strength, so there it follows the ice's normal motion.
+    pub fn released(&self, u: &[f64], v: &[f64]) -> Vec<bool> {
+        self.weights
+            .iter()
+            .zip(&self.tangent)
+            .map(|(w, t)| {
+                let (su, sv) = mean(w, u, v);
+                // the ocean-pointing normal is (t_y, −t_x)
+                su * t[1] - sv * t[0] > 0.0
+            })
+            .collect()
+    }
+
+    /// Velocities of all particles from the cells' (`u`, `v`): the boundary particles' are
+    /// Q_b ū_b, ū_b their Shepard mean cell velocity and Q_b = r n nᵀ (no-slip) or
+    /// t tᵀ + r n nᵀ (free-slip), r = 1 where `released` (see [`Geometry::released`]), else 0:
+    /// linear in the cells' velocities for a fixed `released`.
+    pub fn velocities(&self, u: &[f64], v: &[f64], released: &[bool]) -> (Vec<f64>, Vec<f64>) {
+        let (mut uu, mut vv) = (u.to_vec(), v.to_vec());
+        for (q, w) in self.weights.iter().enumerate() {
+            let m = mean(w, u, v);
+            let b = self.wall_map(q, released[q], [m.0, m.1]);
+            uu.push(b[0]);
+            vv.push(b[1]);
+        }
+        (uu, vv)
+    }
+
+    /// Q_b x for boundary particle `q` (symmetric, see [`Geometry::velocities`]).
+    fn wall_map(&self, q: usize, released: bool, x: [f64; 2]) -> [f64; 2] {
+        let t = self.tangent[q];
+        let nrm = [t[1], -t[0]];
+        let mut out = [0.0; 2];
+        if self.wall == WallKind::FreeSlip {
+            let a = x[0] * t[0] + x[1] * t[1];
+            out = [a * t[0], a * t[1]];
+        }
+        if released {
+            let a = x[0] * nrm[0] + x[1] * nrm[1];
+            out[0] += a * nrm[0];
+            out[1] += a * nrm[1];
+        }
+        out
+    }
+
+    /// Strain rates of all particles for the cells' velocities (`u`, `v`), 1/s, with the
+    /// boundary particles released where the ice leaves them at these velocities.
+    pub fn strain_rates(&self, u: &[f64], v: &[f64]) -> Vec<SymTensor> {
+        self.strain_rates_with(u, v, &self.released(u, v))
+    }
+
+    /// [`Geometry::strain_rates`] with a given release set.
+    pub fn strain_rates_with(&self, u: &[f64], v: &[f64], released: &[bool]) -> Vec<SymTensor> {
+        let (uu, vv) = self.velocities(u, v, released);
+        self.op.strain_rates(&uu, &vv)
+    }
+
+    /// The stress of `rheology` at every particle's strain rate, h and A, N/m.
+    pub fn stresses(&self, rheology: &dyn Rheology, strain: &[SymTensor]) -> Vec<SymTensor> {
+        strain
             .par_iter()
-            .zip(h.par_iter().zip(&a))
+            .zip(self.h.par_iter().zip(&self.a))
             .map(|(e, (&h, &a))| {
-                let s = rheology.stress(
-                    StrainRate {
-                        xx: e.xx,
-                        yy: e.yy,
-                        xy: e.xy,
-                    },
-                    h,
-                    a.clamp(0.0, 1.0),
-                );
+                let s = rheology.stress(strain_rate(e), h, a.clamp(0.0, 1.0));
                 SymTensor {
                     xx: s.xx,
                     yy: s.yy,
                     xy: s.xy,
                 }
             })
-            .collect();
-        let dissipation_w = stress
+            .collect()
+    }
+
+    /// The law linearised at every particle's strain rate (see [`Rheology::viscosities`]).
+    pub fn viscosities(&self, rheology: &dyn Rheology, strain: &[SymTensor]) -> Vec<Viscosities> {
+        strain
+            .par_iter()
+            .zip(self.h.par_iter().zip(&self.a))
+            .map(|(e, (&h, &a))| {
+                rheology
+                    .viscosities(strain_rate(e), h, a.clamp(0.0, 1.0))
+                    .unwrap_or_default()
+            })
+            .collect()
+    }
+
+    /// Σ V σ:ε̇ over all particles, W.
+    pub fn dissipation(&self, stress: &[SymTensor], strain: &[SymTensor]) -> f64 {
+        stress
             .iter()
-            .zip(&strain)
-            .zip(&vol)
+            .zip(strain)
+            .zip(&self.vol)
             .map(|((s, e), v)| v * s.ddot(*e))
-            .sum::<f64>();
-        let mut f = op.forces(&stress);
-        if self.wall == WallKind::FreeSlip && nb > 0 {
-            // the chain rule through u_b = T_b Σ_k w_bk u_k / Σ_k w_bk
-            let extra: Vec<[f64; 2]> = (0..n)
-                .into_par_iter()
-                .map(|k| {
-                    let mut g = [0.0; 2];
-                    for &p in op.neighbours(k) {
-                        let p = p as usize;
-                        if p < n {
-                            continue;
-                        }
-                        let q = p - n;
-                        let (dx, dy) = (x[p] - x[k], y[p] - y[k]);
-                        let w = vol[k] * kern.w(dx * dx + dy * dy) / mean[q][0];
-                        let t = self.tangent(frame.active[q]);
-                        let ft = f[p][0] * t[0] + f[p][1] * t[1];
-                        g[0] += w * ft * t[0];
-                        g[1] += w * ft * t[1];
-                    }
-                    g
-                })
-                .collect();
-            for (fk, g) in f.iter_mut().zip(extra) {
-                fk[0] += g[0];
-                fk[1] += g[1];
+            .sum()
+    }
+
+    /// The force of the particles' stresses on each cell, N: the operator's force and the
+    /// chain rule through the boundary particles' velocities, u_b = Q_b Σ_k w_bk u_k putting
+    /// w_bk Q_b f_b on cell k (`released` as in [`Geometry::velocities`]).
+    pub fn cell_forces(&self, stress: &[SymTensor], released: &[bool]) -> Vec<[f64; 2]> {
+        let mut f = self.op.forces(stress);
+        let n = self.n;
+        for (q, w) in self.weights.iter().enumerate() {
+            let fb = self.wall_map(q, released[q], f[n + q]);
+            if fb == [0.0; 2] {
+                continue;
+            }
+            for &(j, w) in w {
+                let fj = &mut f[j as usize];
+                fj[0] += w * fb[0];
+                fj[1] += w * fb[1];
             }
         }
         f.truncate(n);
-        Evaluated {
-            strain: strain[..n].to_vec(),
-            force: f,
-            dissipation_w,
-        }
+        f
     }
 
-    /// The unit tangent of the coast at boundary particle `k`.
-    fn tangent(&self, k: u32) -> [f64; 2] {
-        let n = self.normal[k as usize];
-        [-n[1], n[0]]
+    /// The cells' volumes (areas), m².
+    pub fn cell_volumes(&self) -> &[f64] {
+        &self.vol[..self.n]
+    }
+}
+
+/// The Shepard mean Σ w (u, v) of normalised weights `w`.
+fn mean(w: &[(u32, f64)], u: &[f64], v: &[f64]) -> (f64, f64) {
+    w.iter().fold((0.0, 0.0), |(su, sv), &(j, w)| {
+        (su + w * u[j as usize], sv + w * v[j as usize])
+    })
+}
+
+fn strain_rate(e: &SymTensor) -> StrainRate {
+    StrainRate {
+        xx: e.xx,
+        yy: e.yy,
+        xy: e.xy,
     }
 }
 

@@ -4,10 +4,12 @@
 //! h, A and area after each accepted sub-step (eqs 10–11).
 
 mod consistent;
+mod implicit;
 
 use rayon::prelude::*;
 
-pub use consistent::{Consistent, Evaluated, Frame};
+pub use consistent::{Consistent, Evaluated, Frame, Geometry};
+pub use implicit::ImplicitSettings;
 
 use crate::cells::Cells;
 use crate::config::{
@@ -164,6 +166,8 @@ pub struct Dynamics {
     /// The consistent scheme's kernel and boundary particles (`sph.scheme = "consistent"`,
     /// docs/model.md §13); `None` with the paper's scheme.
     pub consistent: Option<Consistent>,
+    /// The implicit solve's settings (`time.integrator = "implicit"`).
+    pub implicit: ImplicitSettings,
     /// Whether [`CellSystem::local_jacobian`] adds each cell's stress self-coupling
     /// ([`Dynamics::stress_self_jacobian`]) to the water drag (`time.ros2_jacobian`).
     pub implicit_stress: bool,
@@ -393,6 +397,12 @@ impl Dynamics {
             advect_coast: cfg.sph.advect_coast,
             divergence_update: cfg.thermo.divergence_update,
             consistent,
+            implicit: ImplicitSettings {
+                picard_max: cfg.time.picard_max_iterations,
+                picard_tol: cfg.time.picard_tol,
+                krylov_tol: cfg.time.krylov_tol,
+                krylov_max: cfg.time.krylov_max_iterations,
+            },
             implicit_stress: cfg.time.ros2_jacobian == crate::config::Ros2Jacobian::DragAndStress,
             coriolis: CoriolisTable::new(Projection::from_section(&cfg.geo)),
             coast_index,
@@ -1178,6 +1188,15 @@ impl OdeSystem for CellSystem<'_> {
             out.copy_from_slice(&[0.0, 0.0, d[0], d[1]]);
         });
         true
+    }
+
+    fn implicit_step(
+        &mut self,
+        t: f64,
+        dt: f64,
+        y: &mut [f64],
+    ) -> Option<Result<crate::integrate::ImplicitReport, crate::integrate::ImplicitFailure>> {
+        self.frame.is_some().then(|| self.solve_implicit(t, dt, y))
     }
 
     fn accepted(&mut self, t: f64, dt: f64, y: &[f64]) -> Result<(), String> {

@@ -32,4 +32,9 @@ pub enum IntegratorKind {
     /// Adaptive second-order Rosenbrock–W (ROS2) with each cell's water drag and nudging
     /// linearised and implicit: not held to RKF45's drag-stability limit.
     Ros2,
+    /// Backward Euler in the velocities with the stress, water drag and Coriolis implicit,
+    /// solved by Picard iterations (viscosities frozen at the latest iterate) and a
+    /// preconditioned Krylov solver, in steps of `time.initial_substep_s`; needs
+    /// `sph.scheme = "consistent"` (docs/model.md §13.6).
+    Implicit,
 }

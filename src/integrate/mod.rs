@@ -16,7 +16,9 @@
 
 use thiserror::Error;
 
+mod implicit;
 mod kinds;
+pub use implicit::{Implicit, ImplicitFailure, ImplicitReport};
 pub use kinds::{IntegratorKind, Ros2Jacobian};
 
 #[cfg(test)]
@@ -41,6 +43,8 @@ pub enum Integrator {
     Rkc(Adaptive<Rkc>),
     /// Second-order Rosenbrock–W with the cell-local velocity blocks implicit.
     Ros2(Adaptive<Ros2>),
+    /// Backward Euler in the velocities by the system's own solve ([`Implicit`]).
+    Implicit(Implicit),
 }
 
 /// `$body` with `$d` bound to the [`Adaptive`] driver inside an [`Integrator`].
@@ -50,6 +54,7 @@ macro_rules! with_driver {
             Integrator::Rkf45($d) => $body,
             Integrator::Rkc($d) => $body,
             Integrator::Ros2($d) => $body,
+            Integrator::Implicit(_) => unreachable!("the implicit driver has no controller"),
         }
     };
 }
@@ -64,6 +69,10 @@ impl Integrator {
                 Integrator::Rkc(Adaptive::new(Rkc::new(RkcOptions::default()), opts))
             }
             IntegratorKind::Ros2 => Integrator::Ros2(Adaptive::new(Ros2::new(), opts)),
+            IntegratorKind::Implicit => Integrator::Implicit(Implicit {
+                step_s: opts.h_initial,
+                h_min: opts.h_min,
+            }),
         }
     }
 
@@ -77,16 +86,30 @@ impl Integrator {
         tol: &[f64],
         stats: &mut StepStats,
     ) -> Result<(), IntegrateError> {
+        if let Integrator::Implicit(d) = self {
+            return d.integrate(sys, t0, tout, y, stats);
+        }
         with_driver!(self, d => d.integrate(sys, t0, tout, y, tol, stats))
     }
 
-    /// The driver's memory between calls (see [`Adaptive::state`]).
+    /// The driver's memory between calls (see [`Adaptive::state`]; the implicit driver has
+    /// none beyond its fixed step).
     pub fn state(&self) -> ControllerState {
+        if let Integrator::Implicit(d) = self {
+            return ControllerState {
+                h: d.step_s,
+                e_prev: 1.0,
+                stepper: vec![],
+            };
+        }
         with_driver!(self, d => d.state())
     }
 
     /// Restore [`Integrator::state`] (see [`Adaptive::set_state`]).
     pub fn set_state(&mut self, s: &ControllerState) {
+        if let Integrator::Implicit(_) = self {
+            return;
+        }
         with_driver!(self, d => d.set_state(s))
     }
 }
@@ -643,6 +666,17 @@ pub trait OdeSystem {
         false
     }
 
+    /// Take one implicit step of size `dt` from (t, y) in place (see [`Implicit`]), or `None`
+    /// when the system has no implicit solve (the default).
+    fn implicit_step(
+        &mut self,
+        _t: f64,
+        _dt: f64,
+        _y: &mut [f64],
+    ) -> Option<Result<ImplicitReport, ImplicitFailure>> {
+        None
+    }
+
     /// The class of component `j` for [`StepStats::limiting`] (default: all 0); the cell system
     /// tells positions (0) from velocities (1).
     fn component_class(&self, _j: usize) -> usize {
@@ -666,9 +700,26 @@ pub struct StepStats {
     /// or the last restart (not in checkpoints).
     #[serde(skip)]
     pub limiting: Vec<u64>,
+    /// Outer (Picard) iterations of the implicit solve.
+    #[serde(default)]
+    pub outer_iterations: u64,
+    /// Linear-solver iterations of the implicit solve.
+    #[serde(default)]
+    pub linear_iterations: u64,
+    /// The largest final residual of an accepted implicit step (relative).
+    #[serde(default)]
+    pub worst_residual: f64,
 }
 
 impl StepStats {
+    /// Count one implicit solve (accepted or not).
+    pub fn count_implicit(&mut self, r: &ImplicitReport) {
+        self.outer_iterations += r.outer;
+        self.linear_iterations += r.linear;
+        self.rhs_evals += r.applications;
+        self.worst_residual = self.worst_residual.max(r.residual);
+    }
+
     /// Minimum, median and maximum accepted sub-step size, or `None` if no step was accepted.
     pub fn min_median_max(&self) -> Option<(f64, f64, f64)> {
         if self.substeps.is_empty() {
@@ -685,6 +736,9 @@ impl StepStats {
         self.rejected += other.rejected;
         self.rhs_evals += other.rhs_evals;
         self.substeps.extend_from_slice(&other.substeps);
+        self.outer_iterations += other.outer_iterations;
+        self.linear_iterations += other.linear_iterations;
+        self.worst_residual = self.worst_residual.max(other.worst_residual);
         for (class, &n) in other.limiting.iter().enumerate() {
             self.count_limiting(class, n);
         }
@@ -779,6 +833,16 @@ pub enum IntegrateError {
         h: f64,
         /// The configured limit.
         max: usize,
+    },
+    /// An implicit step did not converge even at the smallest step size.
+    #[error("the implicit solve did not converge at t = {t} s with h = {h:.3e} s: {message}")]
+    Implicit {
+        /// Start of the failing step.
+        t: f64,
+        /// The last step size tried.
+        h: f64,
+        /// The solve's own report (cell, residual).
+        message: String,
     },
     /// [`OdeSystem::accepted`] returned an error.
     #[error("system aborted after accepted step from t = {t} s (dt = {dt} s): {message}")]

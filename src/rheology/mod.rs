@@ -38,6 +38,23 @@ pub trait Rheology: Sync + Send {
     }
     /// Short name for logs and metadata.
     fn name(&self) -> &'static str;
+    /// The law linearised at ε̇: (ζ, η, P_r) with σ = 2η ε̇ + (ζ − η) tr(ε̇) I − P_r/2 I, which
+    /// is [`Rheology::stress`] at ε̇ itself (the Picard iterate of an implicit solve); `None`
+    /// for a law without stress. Default: `None`.
+    fn viscosities(&self, _e: StrainRate, _h: f64, _a: f64) -> Option<Viscosities> {
+        None
+    }
+}
+
+/// The viscosities and pressure of a linearised law (see [`Rheology::viscosities`]).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Viscosities {
+    /// Bulk viscosity ζ, kg/s.
+    pub zeta: f64,
+    /// Shear viscosity η, kg/s.
+    pub eta: f64,
+    /// Pressure P_r, N/m.
+    pub pressure: f64,
 }
 
 /// No internal stress.
@@ -116,13 +133,64 @@ impl Rheology for ViscousPlastic {
     fn name(&self) -> &'static str {
         "viscous-plastic"
     }
+    fn viscosities(&self, s: StrainRate, h: f64, a: f64) -> Option<Viscosities> {
+        let p = self.strength(h, a);
+        if p <= 0.0 {
+            return Some(Viscosities::default());
+        }
+        let delta = self.delta(s);
+        let zeta = (p / (2.0 * delta.max(self.delta_min)))
+            .min(self.zeta_max_factor * p)
+            .max(self.zeta_min);
+        let pressure = match self.pressure {
+            PressureKind::Hibler79 => p,
+            PressureKind::Replacement => (2.0 * delta * zeta).min(p),
+        };
+        Some(Viscosities {
+            zeta,
+            eta: zeta / (self.e * self.e),
+            pressure,
+        })
+    }
 }
 
-/// The law of `kind`, with the constants `vp` when it is the viscous-plastic one.
-pub fn new(kind: RheologyKind, vp: ViscousPlastic) -> Box<dyn Rheology> {
+/// A linear viscous fluid with fixed bulk and shear viscosities and no pressure.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LinearViscous {
+    /// Bulk viscosity ζ, kg/s.
+    pub zeta: f64,
+    /// Shear viscosity η, kg/s.
+    pub eta: f64,
+}
+
+impl Rheology for LinearViscous {
+    fn stress(&self, s: StrainRate, _h: f64, _a: f64) -> Stress {
+        let div = s.xx + s.yy;
+        Stress {
+            xx: 2.0 * self.eta * s.xx + (self.zeta - self.eta) * div,
+            yy: 2.0 * self.eta * s.yy + (self.zeta - self.eta) * div,
+            xy: 2.0 * self.eta * s.xy,
+        }
+    }
+    fn name(&self) -> &'static str {
+        "linear-viscous"
+    }
+    fn viscosities(&self, _e: StrainRate, _h: f64, _a: f64) -> Option<Viscosities> {
+        Some(Viscosities {
+            zeta: self.zeta,
+            eta: self.eta,
+            pressure: 0.0,
+        })
+    }
+}
+
+/// The law of `kind`, with the constants `vp` when it is the viscous-plastic one and `lin`
+/// when it is the linear viscous one.
+pub fn new(kind: RheologyKind, vp: ViscousPlastic, lin: LinearViscous) -> Box<dyn Rheology> {
     match kind {
         RheologyKind::ViscousPlastic => Box::new(vp),
         RheologyKind::FreeDrift => Box::new(FreeDrift),
+        RheologyKind::LinearViscous => Box::new(lin),
     }
 }
 
@@ -210,5 +278,46 @@ mod tests {
         assert_eq!(s, Stress::default());
         let h = vp().stress(StrainRate::default(), 2.0, 1.0);
         assert_eq!(h.xx, -5000.0);
+    }
+
+    /// The linearisation an implicit solve freezes is the law itself at the strain rate it
+    /// was taken at: 2η ε̇ + (ζ − η) tr ε̇ I − P_r/2 I equals `stress` to rounding, both
+    /// pressures, in the plastic and the viscous regimes.
+    #[test]
+    fn viscosities_reproduce_the_stress_where_they_are_taken() {
+        let mut seed = 11u64;
+        for pressure in [PressureKind::Hibler79, PressureKind::Replacement] {
+            let mut r = vp();
+            r.pressure = pressure;
+            for k in 0..200 {
+                let scale = 10f64.powi(-(k % 5) - 6); // 1e-6 .. 1e-10 1/s, across Δ_min
+                let e = StrainRate {
+                    xx: scale * rng(&mut seed),
+                    yy: scale * rng(&mut seed),
+                    xy: scale * rng(&mut seed),
+                };
+                let (h, a) = (1.0 + rng(&mut seed), 0.9 + 0.1 * rng(&mut seed).abs());
+                let s = r.stress(e, h, a);
+                let v = r.viscosities(e, h, a).unwrap();
+                let d = e.xx + e.yy;
+                let lin = [
+                    2.0 * v.eta * e.xx + (v.zeta - v.eta) * d - 0.5 * v.pressure,
+                    2.0 * v.eta * e.yy + (v.zeta - v.eta) * d - 0.5 * v.pressure,
+                    2.0 * v.eta * e.xy,
+                ];
+                let p = r.strength(h, a);
+                for (got, want) in lin.iter().zip([s.xx, s.yy, s.xy]) {
+                    assert!(
+                        (got - want).abs() <= 1e-12 * p,
+                        "{pressure:?} {e:?}: {got} {want}"
+                    );
+                }
+            }
+        }
+        assert!(
+            FreeDrift
+                .viscosities(StrainRate::default(), 1.0, 1.0)
+                .is_none()
+        );
     }
 }

@@ -12,6 +12,10 @@ pub enum RheologyKind {
     ViscousPlastic,
     /// No internal stress: free drift.
     FreeDrift,
+    /// A linear viscous fluid σ = 2η ε̇ + (ζ − η) tr(ε̇) I with fixed ζ and η
+    /// (`physics.linear_zeta`, `physics.linear_eta`) and no pressure: the law of the analytic
+    /// viscous tests.
+    LinearViscous,
 }
 
 /// Pressure term of the VP stress (docs/model.md §3, **[choice]**).

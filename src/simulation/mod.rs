@@ -101,7 +101,11 @@ impl Simulation {
         let rk = Integrator::new(
             t.integrator,
             StepOptions {
-                h_initial: t.initial_substep_s,
+                h_initial: if t.integrator == crate::config::IntegratorKind::Implicit {
+                    t.implicit_step_s
+                } else {
+                    t.initial_substep_s
+                },
                 h_min: t.min_substep_s,
                 max_substeps: t.max_substeps,
                 control: t.step_control,

@@ -251,6 +251,40 @@ impl ConsistentOperator {
         Evaluation { strain, force }
     }
 
+    /// The 2×2 diagonal blocks ∂f_k/∂u_k of the force of the linear viscous stresses
+    /// σ_i = 2η_i ε̇_i + (ζ_i − η_i) tr(ε̇_i) I, per particle `(ζ_i, η_i)` in `visc`, as the
+    /// symmetric negative semi-definite (xx, yy, xy), N s/m: the Jacobi part of an implicit
+    /// solve's matrix. f = −K u with K_kl = Σ_i V_i ∂ε̇_i/∂u_k : C_i ∂ε̇_i/∂u_l, and ε̇_i depends
+    /// on u_k through c = V_k g_ik for a neighbour i of k and c = −Σ_j V_j g_kj for i = k.
+    pub fn viscous_diagonal(&self, visc: &[(f64, f64)]) -> Vec<SymTensor> {
+        self.check_len(visc.len());
+        (0..self.len())
+            .into_par_iter()
+            .map(|k| {
+                let lk = self.corr[k];
+                let vk = self.vol[k];
+                let mut own = [0.0; 2];
+                let mut d = SymTensor::default();
+                for p in self.start[k]..self.start[k + 1] {
+                    let i = self.nbr[p] as usize;
+                    let dw = self.dw[p];
+                    let gk = lk.dot(dw);
+                    own[0] -= self.vol[i] * gk[0];
+                    own[1] -= self.vol[i] * gk[1];
+                    // g_ik = L_i ∇W_ik = −L_i ∇W_ki
+                    let gi = self.corr[i].dot(dw);
+                    add_block(&mut d, self.vol[i], visc[i], [-vk * gi[0], -vk * gi[1]]);
+                }
+                add_block(&mut d, vk, visc[k], own);
+                SymTensor {
+                    xx: -d.xx,
+                    yy: -d.yy,
+                    xy: -d.xy,
+                }
+            })
+            .collect()
+    }
+
     fn check_len(&self, n: usize) {
         assert_eq!(
             n,
@@ -300,6 +334,33 @@ impl ConsistentOperator {
             [vi * f[0], vi * f[1]],
         )
     }
+}
+
+/// Add V E_α : C E_β to `d` (as xx, yy, xy for α, β ∈ {x, y}), where E_x = sym(e_x ⊗ c) and
+/// E_y = sym(e_y ⊗ c) are the strain rates of unit velocities through coefficient `c`, and C
+/// the isotropic law (ζ, η).
+fn add_block(d: &mut SymTensor, vol: f64, (zeta, eta): (f64, f64), c: [f64; 2]) {
+    let law = |e: SymTensor| {
+        let tr = e.xx + e.yy;
+        SymTensor {
+            xx: 2.0 * eta * e.xx + (zeta - eta) * tr,
+            yy: 2.0 * eta * e.yy + (zeta - eta) * tr,
+            xy: 2.0 * eta * e.xy,
+        }
+    };
+    let ex = SymTensor {
+        xx: c[0],
+        yy: 0.0,
+        xy: 0.5 * c[1],
+    };
+    let ey = SymTensor {
+        xx: 0.0,
+        yy: c[1],
+        xy: 0.5 * c[0],
+    };
+    d.xx += vol * ex.ddot(law(ex));
+    d.yy += vol * ey.ddot(law(ey));
+    d.xy += vol * ex.ddot(law(ey));
 }
 
 /// One particle's part of [`ConsistentOperator::new`]: its pairs (neighbour, ∇W_ij), L_i and
@@ -726,5 +787,65 @@ mod tests {
                 .collect()
         };
         assert_eq!(bits(&ev1), bits(&ev2));
+    }
+
+    /// The Jacobi blocks of an implicit solve are the derivative of the force: against the
+    /// force of the linear viscous stress of a unit velocity at each particle alone, on a
+    /// jittered cloud with fallback particles and random viscosities.
+    #[test]
+    fn viscous_diagonal_is_the_derivative_of_the_force() {
+        let mut rng = Rng(23);
+        let mut c = Cloud::jittered(9, &mut rng);
+        c.push_fallbacks();
+        let op = c.op();
+        let n = c.len();
+        let visc: Vec<(f64, f64)> = (0..n)
+            .map(|_| {
+                let z = 1e12 * rng.range(0.1, 10.0);
+                (z, z / rng.range(1.0, 4.0))
+            })
+            .collect();
+        let law = |e: &SymTensor, (z, eta): (f64, f64)| {
+            let tr = e.xx + e.yy;
+            SymTensor {
+                xx: 2.0 * eta * e.xx + (z - eta) * tr,
+                yy: 2.0 * eta * e.yy + (z - eta) * tr,
+                xy: 2.0 * eta * e.xy,
+            }
+        };
+        let diag = op.viscous_diagonal(&visc);
+        let mut largest: f64 = 0.0;
+        for k in 0..n {
+            for axis in 0..2 {
+                let (mut u, mut v) = (vec![0.0; n], vec![0.0; n]);
+                if axis == 0 {
+                    u[k] = 1.0
+                } else {
+                    v[k] = 1.0
+                }
+                let e = op.strain_rates(&u, &v);
+                let st: Vec<SymTensor> = e.iter().zip(&visc).map(|(e, &w)| law(e, w)).collect();
+                let f = op.forces(&st)[k];
+                let d = diag[k];
+                let want = if axis == 0 {
+                    [d.xx, d.xy]
+                } else {
+                    [d.xy, d.yy]
+                };
+                let scale = d.xx.abs() + d.yy.abs();
+                largest = largest.max(scale);
+                for r in 0..2 {
+                    assert!(
+                        (f[r] - want[r]).abs() <= 1e-10 * scale,
+                        "particle {k} axis {axis}: {} against {}",
+                        f[r],
+                        want[r]
+                    );
+                }
+                // dissipative: a particle's own motion is resisted
+                assert!(if axis == 0 { d.xx } else { d.yy } <= 0.0);
+            }
+        }
+        assert!(largest > 0.0);
     }
 }

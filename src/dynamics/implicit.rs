@@ -1,0 +1,410 @@
+//! The implicit step of the consistent scheme (`time.integrator = "implicit"`, docs/model.md
+//! §13.6): backward Euler in the velocities, with the internal stress, the water drag, the
+//! Coriolis term and any nudging at the new velocity, on the particle geometry of the step's
+//! start. Picard iterations freeze ζ, η, P_r and the drag coefficient at the latest iterate;
+//! each linear system is solved matrix-free by BiCGSTAB with the cells' 2×2 diagonal blocks
+//! as the preconditioner. The cells then move with the converged velocity, and h, A and areas
+//! follow from the divergence of the same operator ([`CellSystem`]'s `accepted`).
+
+use serde::{Deserialize, Serialize};
+
+use super::{CellSystem, Geometry, MomentumParams, air_stress, water_stress};
+use crate::integrate::{ImplicitFailure, ImplicitReport};
+use crate::rheology::Viscosities;
+use crate::sph::SymTensor;
+
+/// The implicit solve's settings (the `[time]` keys `picard_*` and `krylov_*`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ImplicitSettings {
+    /// Most outer (Picard) iterations of a step before it is retried at half the size.
+    pub picard_max: usize,
+    /// The step has converged when the RMS momentum residual over the cells is at most this
+    /// fraction of the RMS wind stress (at least 0.01 N/m²).
+    pub picard_tol: f64,
+    /// Each linear solve stops when its residual is this fraction of the outer residual.
+    pub krylov_tol: f64,
+    /// Most BiCGSTAB iterations per linear solve.
+    pub krylov_max: usize,
+}
+
+impl Default for ImplicitSettings {
+    fn default() -> Self {
+        Self {
+            picard_max: 100,
+            picard_tol: 1e-3,
+            krylov_tol: 1e-2,
+            krylov_max: 1000,
+        }
+    }
+}
+
+/// The per-cell constants of one step.
+struct CellConst {
+    /// ρ h, kg/m², and ρ h/Δt.
+    m: f64,
+    m_dt: f64,
+    /// Air stress, coastal force and the nudge's pull toward its target, N/m².
+    push: [f64; 2],
+    /// Nudging rate × m, kg/m²/s.
+    nudge: f64,
+    /// The ocean's velocity, m/s.
+    uw: [f64; 2],
+    /// Coriolis parameter, 1/s.
+    f: f64,
+    /// Velocity at the step's start.
+    u0: [f64; 2],
+}
+
+/// The linearisation at one iterate.
+struct Linear<'a> {
+    g: &'a Geometry,
+    cells: &'a [CellConst],
+    visc: Vec<(f64, f64)>,
+    /// −∂τ_w/∂u at the iterate per cell, kg/m²/s: the water drag's Newton linearisation.
+    drag: Vec<[[f64; 2]; 2]>,
+    /// The boundary particles the ice leaves, frozen at the iterate.
+    released: Vec<bool>,
+    /// Right-hand side per cell, N/m².
+    b: Vec<[f64; 2]>,
+    /// Inverse diagonal blocks per cell.
+    pre: Vec<[[f64; 2]; 2]>,
+}
+
+impl Linear<'_> {
+    /// A w: the linearised momentum operator, N/m² per cell.
+    fn apply(&self, w: &[[f64; 2]]) -> Vec<[f64; 2]> {
+        let (u, v): (Vec<f64>, Vec<f64>) = w.iter().map(|w| (w[0], w[1])).unzip();
+        let strain = self.g.strain_rates_with(&u, &v, &self.released);
+        let stress: Vec<SymTensor> = strain
+            .iter()
+            .zip(&self.visc)
+            .map(|(e, &(z, eta))| viscous(e, z, eta))
+            .collect();
+        let f = self.g.cell_forces(&stress, &self.released);
+        let vol = self.g.cell_volumes();
+        w.iter()
+            .enumerate()
+            .map(|(i, w)| {
+                let k = &self.cells[i];
+                let d = &self.drag[i];
+                let diag = k.m_dt + k.nudge;
+                [
+                    diag * w[0] + d[0][0] * w[0] + d[0][1] * w[1]
+                        - k.m * k.f * w[1]
+                        - f[i][0] / vol[i],
+                    diag * w[1] + d[1][0] * w[0] + d[1][1] * w[1] + k.m * k.f * w[0]
+                        - f[i][1] / vol[i],
+                ]
+            })
+            .collect()
+    }
+
+    fn precondition(&self, r: &[[f64; 2]]) -> Vec<[f64; 2]> {
+        r.iter()
+            .zip(&self.pre)
+            .map(|(r, p)| {
+                [
+                    p[0][0] * r[0] + p[0][1] * r[1],
+                    p[1][0] * r[0] + p[1][1] * r[1],
+                ]
+            })
+            .collect()
+    }
+}
+
+/// −∂τ_w/∂u of the water stress τ_w = k |Δ| R(β) Δ, Δ = U_w − u: k R(β) (|Δ| I + Δ Δᵀ/|Δ|)
+/// (zero at Δ = 0), kg/m²/s.
+fn water_drag_jacobian(p: &MomentumParams, uw: [f64; 2], u: [f64; 2]) -> [[f64; 2]; 2] {
+    let d = [uw[0] - u[0], uw[1] - u[1]];
+    let s = (d[0] * d[0] + d[1] * d[1]).sqrt();
+    if s == 0.0 {
+        return [[0.0; 2]; 2];
+    }
+    let m = [
+        [s + d[0] * d[0] / s, d[0] * d[1] / s],
+        [d[0] * d[1] / s, s + d[1] * d[1] / s],
+    ];
+    let (c, sn) = p.water_turn;
+    let k = p.water_drag;
+    [
+        [
+            k * (c * m[0][0] - sn * m[1][0]),
+            k * (c * m[0][1] - sn * m[1][1]),
+        ],
+        [
+            k * (sn * m[0][0] + c * m[1][0]),
+            k * (sn * m[0][1] + c * m[1][1]),
+        ],
+    ]
+}
+
+fn viscous(e: &SymTensor, zeta: f64, eta: f64) -> SymTensor {
+    let tr = e.xx + e.yy;
+    SymTensor {
+        xx: 2.0 * eta * e.xx + (zeta - eta) * tr,
+        yy: 2.0 * eta * e.yy + (zeta - eta) * tr,
+        xy: 2.0 * eta * e.xy,
+    }
+}
+
+fn dot(a: &[[f64; 2]], b: &[[f64; 2]]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(a, b)| a[0] * b[0] + a[1] * b[1])
+        .sum()
+}
+
+fn rms(a: &[[f64; 2]]) -> f64 {
+    (dot(a, a) / a.len().max(1) as f64).sqrt()
+}
+
+/// a + k b.
+fn axpy(a: &[[f64; 2]], k: f64, b: &[[f64; 2]]) -> Vec<[f64; 2]> {
+    a.iter()
+        .zip(b)
+        .map(|(a, b)| [a[0] + k * b[0], a[1] + k * b[1]])
+        .collect()
+}
+
+/// Right-preconditioned BiCGSTAB for A x = b from `x`, until the RMS residual is at most
+/// `tol`; returns the iterations and operator applications.
+fn bicgstab(lin: &Linear, x: &mut Vec<[f64; 2]>, tol: f64, max: usize) -> (u64, u64) {
+    let mut r = axpy(&lin.b, -1.0, &lin.apply(x));
+    let mut apps = 1;
+    if rms(&r) <= tol {
+        return (0, apps);
+    }
+    let r_hat = r.clone();
+    let (mut rho, mut alpha, mut omega) = (1.0, 1.0, 1.0);
+    let n = x.len();
+    let mut v = vec![[0.0; 2]; n];
+    let mut p = vec![[0.0; 2]; n];
+    for it in 1..=max as u64 {
+        let rho_new = dot(&r_hat, &r);
+        if rho_new == 0.0 || !rho_new.is_finite() {
+            return (it, apps);
+        }
+        let beta = (rho_new / rho) * (alpha / omega);
+        rho = rho_new;
+        p = r
+            .iter()
+            .zip(p.iter().zip(&v))
+            .map(|(r, (p, v))| {
+                [
+                    r[0] + beta * (p[0] - omega * v[0]),
+                    r[1] + beta * (p[1] - omega * v[1]),
+                ]
+            })
+            .collect();
+        let p_hat = lin.precondition(&p);
+        v = lin.apply(&p_hat);
+        apps += 1;
+        alpha = rho / dot(&r_hat, &v);
+        let s = axpy(&r, -alpha, &v);
+        if rms(&s) <= tol {
+            *x = axpy(x, alpha, &p_hat);
+            return (it, apps);
+        }
+        let s_hat = lin.precondition(&s);
+        let t = lin.apply(&s_hat);
+        apps += 1;
+        omega = dot(&t, &s) / dot(&t, &t);
+        *x = axpy(&axpy(x, alpha, &p_hat), omega, &s_hat);
+        r = axpy(&s, -omega, &t);
+        if rms(&r) <= tol || omega == 0.0 || !omega.is_finite() {
+            return (it, apps);
+        }
+    }
+    (max as u64, apps)
+}
+
+impl CellSystem<'_> {
+    /// One implicit step of size `dt` from (t, `y`), in place (see the module docs).
+    pub fn solve_implicit(
+        &mut self,
+        t: f64,
+        dt: f64,
+        y: &mut [f64],
+    ) -> Result<ImplicitReport, ImplicitFailure> {
+        let d = self.dynamics;
+        let settings = d.implicit;
+        let frame = self.frame.as_ref().expect("the consistent scheme");
+        let scheme = d.consistent.as_ref().expect("the consistent scheme");
+        let g = scheme.geometry(frame, self.cells, y);
+        let p = &d.params;
+        let n = self.cells.len();
+        let t1 = t + dt;
+        let cells: Vec<CellConst> = (0..n)
+            .map(|i| {
+                let s = &y[4 * i..4 * i + 4];
+                let m = p.rho_ice * self.cells.h[i].max(p.h_min);
+                let air = air_stress(p, d.wind.at(t1, s[0], s[1]));
+                let coast = if self.near_coast(i, y) {
+                    d.coast_force(s[0], s[1])
+                } else {
+                    [0.0; 2]
+                };
+                let (nudge, target) = match self.nudge.get(i) {
+                    Some(nu) => (m * nu.rate, nu.target),
+                    None => (0.0, [0.0; 2]),
+                };
+                CellConst {
+                    m,
+                    m_dt: m / dt,
+                    push: [
+                        air[0] + coast[0] + nudge * target[0],
+                        air[1] + coast[1] + nudge * target[1],
+                    ],
+                    nudge,
+                    uw: d.ocean.at(t1, s[0], s[1]),
+                    f: d.f_at(s[0], s[1]),
+                    u0: [s[2], s[3]],
+                }
+            })
+            .collect();
+        let wind_rms = (cells
+            .iter()
+            .map(|c| c.push[0] * c.push[0] + c.push[1] * c.push[1])
+            .sum::<f64>()
+            / n.max(1) as f64)
+            .sqrt();
+        let reference = wind_rms.max(0.01);
+        let mut u: Vec<[f64; 2]> = cells.iter().map(|c| c.u0).collect();
+        // the wall's contact (held or released) is decided at the step's start: switching it
+        // between iterates would keep the iteration from converging
+        let released = {
+            let (u0, v0): (Vec<f64>, Vec<f64>) = u.iter().map(|w| (w[0], w[1])).unzip();
+            g.released(&u0, &v0)
+        };
+        let mut report = ImplicitReport::default();
+        let rheology = d.rheology.as_ref();
+        loop {
+            // linearise at u
+            let (uu, vv): (Vec<f64>, Vec<f64>) = u.iter().map(|w| (w[0], w[1])).unzip();
+            let strain = g.strain_rates_with(&uu, &vv, &released);
+            let vs: Vec<Viscosities> = if rheology.has_stress() {
+                g.viscosities(rheology, &strain)
+            } else {
+                vec![Viscosities::default(); strain.len()]
+            };
+            let pressure: Vec<SymTensor> = vs
+                .iter()
+                .map(|v| SymTensor {
+                    xx: -0.5 * v.pressure,
+                    yy: -0.5 * v.pressure,
+                    xy: 0.0,
+                })
+                .collect();
+            let fp = g.cell_forces(&pressure, &released);
+            let visc: Vec<(f64, f64)> = vs.iter().map(|v| (v.zeta, v.eta)).collect();
+            let diag = g.operator().viscous_diagonal(&visc);
+            let vol = g.cell_volumes();
+            let mut drag = Vec::with_capacity(n);
+            let mut b = Vec::with_capacity(n);
+            let mut pre = Vec::with_capacity(n);
+            for i in 0..n {
+                let k = &cells[i];
+                // τ_w(u) ≈ τ_w(uᵏ) − J (u − uᵏ), J = −∂τ_w/∂u
+                let tw = water_stress(p, k.uw, u[i]);
+                let j = water_drag_jacobian(p, k.uw, u[i]);
+                let ju = [
+                    j[0][0] * u[i][0] + j[0][1] * u[i][1],
+                    j[1][0] * u[i][0] + j[1][1] * u[i][1],
+                ];
+                drag.push(j);
+                b.push([
+                    k.m_dt * k.u0[0] + k.push[0] + tw[0] + ju[0] + fp[i][0] / vol[i],
+                    k.m_dt * k.u0[1] + k.push[1] + tw[1] + ju[1] + fp[i][1] / vol[i],
+                ]);
+                let dg = k.m_dt + k.nudge;
+                let blk = [
+                    [
+                        dg + j[0][0] - diag[i].xx / vol[i],
+                        j[0][1] - k.m * k.f - diag[i].xy / vol[i],
+                    ],
+                    [
+                        j[1][0] + k.m * k.f - diag[i].xy / vol[i],
+                        dg + j[1][1] - diag[i].yy / vol[i],
+                    ],
+                ];
+                let det = blk[0][0] * blk[1][1] - blk[0][1] * blk[1][0];
+                pre.push([
+                    [blk[1][1] / det, -blk[0][1] / det],
+                    [-blk[1][0] / det, blk[0][0] / det],
+                ]);
+            }
+            let lin = Linear {
+                g: &g,
+                cells: &cells,
+                visc,
+                drag,
+                released: released.clone(),
+                b,
+                pre,
+            };
+            let res = axpy(&lin.b, -1.0, &lin.apply(&u));
+            report.applications += 1;
+            let r = rms(&res) / reference;
+            report.residual = r;
+            if !r.is_finite() {
+                return Err(ImplicitFailure {
+                    report,
+                    message: format!(
+                        "non-finite momentum residual after {} outer iterations",
+                        report.outer
+                    ),
+                });
+            }
+            if r <= settings.picard_tol {
+                break;
+            }
+            if report.outer as usize >= settings.picard_max {
+                let (worst, _) = res.iter().enumerate().fold((0, -1.0), |(k, m), (i, r)| {
+                    let a = r[0].hypot(r[1]);
+                    if a > m { (i, a) } else { (k, m) }
+                });
+                return Err(ImplicitFailure {
+                    report,
+                    message: format!(
+                        "{} outer iterations left an RMS momentum residual of {:.3e} of the wind stress ({:.3e} N/m²), the largest {:.3e} N/m² at cell {} ({:.0} m, {:.0} m)",
+                        report.outer,
+                        r,
+                        reference,
+                        res[worst][0].hypot(res[worst][1]),
+                        self.cells.id[worst],
+                        y[4 * worst],
+                        y[4 * worst + 1]
+                    ),
+                });
+            }
+            let tol = settings.krylov_tol * r * reference;
+            let mut next = u.clone();
+            let (its, apps) = bicgstab(&lin, &mut next, tol, settings.krylov_max);
+            let w = std::env::var("SPHICE_RELAX")
+                .ok()
+                .and_then(|s| s.parse::<f64>().ok())
+                .unwrap_or(1.0);
+            for (a, b) in u.iter_mut().zip(&next) {
+                a[0] += w * (b[0] - a[0]);
+                a[1] += w * (b[1] - a[1]);
+            }
+            if std::env::var_os("SPHICE_DEBUG_IMPLICIT").is_some() {
+                eprintln!(
+                    "t {t:.0} dt {dt:.0} outer {} residual {r:.3e} linear {its}",
+                    report.outer
+                );
+            }
+            report.outer += 1;
+            report.linear += its;
+            report.applications += apps;
+        }
+        for i in 0..n {
+            let drift = self.nudge.get(i).map_or([0.0; 2], |nu| nu.drift);
+            y[4 * i] += dt * (u[i][0] + drift[0]);
+            y[4 * i + 1] += dt * (u[i][1] + drift[1]);
+            y[4 * i + 2] = u[i][0];
+            y[4 * i + 3] = u[i][1];
+        }
+        Ok(report)
+    }
+}
