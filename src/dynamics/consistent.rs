@@ -22,12 +22,16 @@ use crate::sph::{ConsistentOperator, Kernel, NearestPoint, SymTensor, WallKind, 
 /// The consistent scheme's fixed parts: kernel, wall rule and boundary particles.
 pub struct Consistent {
     kernel: Wendland,
+    /// The hourglass control's coefficient (`sph.hourglass`).
+    hourglass: f64,
     wall: WallKind,
     /// Boundary particle positions, m.
     bx: Vec<f64>,
     by: Vec<f64>,
     /// The ocean-pointing unit normal of the coast nearest each boundary particle.
     normal: Vec<[f64; 2]>,
+    /// Each boundary particle's mirror image across the coast, m.
+    mirror: Vec<[f64; 2]>,
     /// Volume (area) of a boundary particle, m².
     bvol: f64,
     tree: Option<ImmutableKdTree<f64, 2>>,
@@ -56,19 +60,28 @@ pub struct Evaluated {
 impl Consistent {
     /// The scheme for a basin: Wendland support `support` (m), lattice origin (`x0`, `y0`) of
     /// the cells (m) and their spacing `dx` (m), wall rule `wall`.
-    pub fn new(support: f64, wall: WallKind, basin: &Basin, origin: [f64; 2], dx: f64) -> Self {
+    pub fn new(
+        support: f64,
+        hourglass: f64,
+        wall: WallKind,
+        basin: &Basin,
+        origin: [f64; 2],
+        dx: f64,
+    ) -> Self {
         let b = dx;
-        let (bx, by, normal) = boundary_lattice(basin, origin, dx, b, support);
+        let (bx, by, normal, mirror) = boundary_lattice(basin, origin, dx, b, support);
         let tree = (!bx.is_empty()).then(|| {
             let e: Vec<[f64; 2]> = bx.iter().zip(&by).map(|(&x, &y)| [x, y]).collect();
             ImmutableKdTree::new_from_slice(&e).expect("fewer than 2^32 points")
         });
         Consistent {
             kernel: Wendland::new(support),
+            hourglass,
             wall,
             bx,
             by,
             normal,
+            mirror,
             bvol: b * b,
             tree,
         }
@@ -82,6 +95,11 @@ impl Consistent {
     /// Boundary particle positions, m.
     pub fn boundary(&self) -> (&[f64], &[f64]) {
         (&self.bx, &self.by)
+    }
+
+    /// The hourglass control's coefficient.
+    pub fn hourglass(&self) -> f64 {
+        self.hourglass
     }
 
     /// The kernel's support radius, m.
@@ -138,38 +156,44 @@ impl Consistent {
         let mut vol = cells.area.clone();
         vol.resize(n + nb, self.bvol);
         let op = ConsistentOperator::new(&self.kernel, self.kernel.support(), &x, &y, &vol);
-        // each boundary particle's Shepard weights over the cells in its support
+        // each boundary particle's Shepard weights over the cells within a support of its
+        // mirror image
         let kern = &self.kernel;
-        let weights: Vec<Vec<(u32, f64)>> = (n..n + nb)
-            .into_par_iter()
-            .map(|p| {
-                let mut w: Vec<(u32, f64)> = op
-                    .neighbours(p)
-                    .iter()
-                    .take_while(|&&j| (j as usize) < n) // ascending: cells first
-                    .map(|&j| {
+        let r2 = self.kernel.support().powi(2);
+        let tree: Option<ImmutableKdTree<f64, 2>> = (n > 0).then(|| {
+            let e: Vec<[f64; 2]> = x[..n].iter().zip(&y[..n]).map(|(&a, &b)| [a, b]).collect();
+            ImmutableKdTree::new_from_slice(&e).expect("fewer than 2^32 points")
+        });
+        let weights: Vec<Vec<(u32, f64)>> = frame
+            .active
+            .par_iter()
+            .map(|&k| {
+                let Some(tree) = &tree else {
+                    return vec![];
+                };
+                let m = self.mirror[k as usize];
+                let mut found: Vec<u32> = tree
+                    .query(&m)
+                    .within::<SquaredEuclidean<f64>>(r2)
+                    .execute()
+                    .into_iter()
+                    .map(|r| r.item)
+                    .collect();
+                found.sort_unstable();
+                let w: Vec<(u32, f64, [f64; 2])> = found
+                    .into_iter()
+                    .map(|j| {
                         let ju = j as usize;
-                        let (dx, dy) = (x[p] - x[ju], y[p] - y[ju]);
-                        (j, vol[ju] * kern.w(dx * dx + dy * dy))
+                        let d = [x[ju] - m[0], y[ju] - m[1]];
+                        (j, vol[ju] * kern.w(d[0] * d[0] + d[1] * d[1]), d)
                     })
                     .collect();
-                let sum: f64 = w.iter().map(|e| e.1).sum();
-                if sum > 0.0 {
-                    for e in &mut w {
-                        e.1 /= sum;
-                    }
-                } else {
-                    w.clear();
-                }
+                let w = linear_weights(&w);
                 w
             })
             .collect();
-        let mut h = cells.h.clone();
-        let mut a = cells.conc.clone();
-        for w in &weights {
-            h.push(w.iter().map(|&(j, w)| w * cells.h[j as usize]).sum());
-            a.push(w.iter().map(|&(j, w)| w * cells.conc[j as usize]).sum());
-        }
+        let h = cells.h.clone();
+        let a = cells.conc.clone();
         Geometry {
             n,
             wall: self.wall,
@@ -212,9 +236,23 @@ impl Consistent {
             };
         }
         let stress = g.stresses(rheology, &strain);
+        let mut force = g.cell_forces(&stress, &released);
+        let mut dissipation_w = g.dissipation(&stress, &strain);
+        if self.hourglass > 0.0 {
+            let eta: Vec<f64> = g.viscosities(rheology, &strain)[..n]
+                .iter()
+                .map(|v| v.eta)
+                .collect();
+            let (fh, phi) = g.hourglass_forces(&u, &v, &released, &eta, self.hourglass);
+            for (f, h) in force.iter_mut().zip(fh) {
+                f[0] += h[0];
+                f[1] += h[1];
+            }
+            dissipation_w += 2.0 * phi;
+        }
         Evaluated {
-            dissipation_w: g.dissipation(&stress, &strain),
-            force: g.cell_forces(&stress, &released),
+            dissipation_w,
+            force,
             strain: strain[..n].to_vec(),
         }
     }
@@ -227,11 +265,12 @@ pub struct Geometry {
     n: usize,
     wall: WallKind,
     op: ConsistentOperator,
-    /// Volumes, h and A of all particles.
+    /// Volumes of all particles; h and A of the cells.
     vol: Vec<f64>,
     h: Vec<f64>,
     a: Vec<f64>,
-    /// Per boundary particle, its normalised Shepard weights over the cells (empty: none).
+    /// Per boundary particle, its linear interpolation weights over the cells at its mirror image
+    /// (empty: none).
     weights: Vec<Vec<(u32, f64)>>,
     /// Per boundary particle, the unit tangent of the coast.
     tangent: Vec<[f64; 2]>,
@@ -249,7 +288,7 @@ impl Geometry {
     }
 
     /// Which boundary particles the ice is leaving at the cells' velocities (`u`, `v`): those
-    /// whose Shepard mean cell velocity points away from the land. The wall holds ice that
+    /// whose mirror image's Shepard mean cell velocity points away from the land. The wall holds ice that
     /// presses on it but has no tensile strength, so there it follows the ice's normal motion.
     pub fn released(&self, u: &[f64], v: &[f64]) -> Vec<bool> {
         self.weights
@@ -264,9 +303,11 @@ impl Geometry {
     }
 
     /// Velocities of all particles from the cells' (`u`, `v`): the boundary particles' are
-    /// Q_b ū_b, ū_b their Shepard mean cell velocity and Q_b = r n nᵀ (no-slip) or
-    /// t tᵀ + r n nᵀ (free-slip), r = 1 where `released` (see [`Geometry::released`]), else 0:
-    /// linear in the cells' velocities for a fixed `released`.
+    /// Q_b ū_b, ū_b the Shepard mean cell velocity at their mirror image across the coast and
+    /// Q_b = s_t t tᵀ + s_n n nᵀ, with s_t = −1 (no-slip) or +1 (free-slip) and s_n = −1 where
+    /// the wall holds the ice, +1 where it is `released` (see [`Geometry::released`]): the odd
+    /// or even continuation of the ice's velocity, linear in the cells' velocities for a fixed
+    /// `released`.
     pub fn velocities(&self, u: &[f64], v: &[f64], released: &[bool]) -> (Vec<f64>, Vec<f64>) {
         let (mut uu, mut vv) = (u.to_vec(), v.to_vec());
         for (q, w) in self.weights.iter().enumerate() {
@@ -282,17 +323,14 @@ impl Geometry {
     fn wall_map(&self, q: usize, released: bool, x: [f64; 2]) -> [f64; 2] {
         let t = self.tangent[q];
         let nrm = [t[1], -t[0]];
-        let mut out = [0.0; 2];
-        if self.wall == WallKind::FreeSlip {
-            let a = x[0] * t[0] + x[1] * t[1];
-            out = [a * t[0], a * t[1]];
-        }
-        if released {
-            let a = x[0] * nrm[0] + x[1] * nrm[1];
-            out[0] += a * nrm[0];
-            out[1] += a * nrm[1];
-        }
-        out
+        let st = match self.wall {
+            WallKind::NoSlip => -1.0,
+            WallKind::FreeSlip => 1.0,
+        };
+        let sn = if released { 1.0 } else { -1.0 };
+        let a = st * (x[0] * t[0] + x[1] * t[1]);
+        let b = sn * (x[0] * nrm[0] + x[1] * nrm[1]);
+        [a * t[0] + b * nrm[0], a * t[1] + b * nrm[1]]
     }
 
     /// Strain rates of all particles for the cells' velocities (`u`, `v`), 1/s, with the
@@ -307,9 +345,12 @@ impl Geometry {
         self.op.strain_rates(&uu, &vv)
     }
 
-    /// The stress of `rheology` at every particle's strain rate, h and A, N/m.
+    /// The stress of `rheology` at every cell's strain rate, h and A, N/m, and zero at the
+    /// boundary particles: they lend the cells their velocities (ghost values) but hold no
+    /// stress of their own, so the stress power counts the ice's deformation only (a
+    /// boundary particle's own σ:ε̇ would count the ice next to the wall twice).
     pub fn stresses(&self, rheology: &dyn Rheology, strain: &[SymTensor]) -> Vec<SymTensor> {
-        strain
+        let mut out: Vec<SymTensor> = strain[..self.n]
             .par_iter()
             .zip(self.h.par_iter().zip(&self.a))
             .map(|(e, (&h, &a))| {
@@ -320,12 +361,15 @@ impl Geometry {
                     xy: s.xy,
                 }
             })
-            .collect()
+            .collect();
+        out.resize(strain.len(), SymTensor::default());
+        out
     }
 
-    /// The law linearised at every particle's strain rate (see [`Rheology::viscosities`]).
+    /// The law linearised at every cell's strain rate (see [`Rheology::viscosities`]), zero
+    /// at the boundary particles (see [`Geometry::stresses`]).
     pub fn viscosities(&self, rheology: &dyn Rheology, strain: &[SymTensor]) -> Vec<Viscosities> {
-        strain
+        let mut out: Vec<Viscosities> = strain[..self.n]
             .par_iter()
             .zip(self.h.par_iter().zip(&self.a))
             .map(|(e, (&h, &a))| {
@@ -333,7 +377,9 @@ impl Geometry {
                     .viscosities(strain_rate(e), h, a.clamp(0.0, 1.0))
                     .unwrap_or_default()
             })
-            .collect()
+            .collect();
+        out.resize(strain.len(), Viscosities::default());
+        out
     }
 
     /// Σ V σ:ε̇ over all particles, W.
@@ -350,7 +396,43 @@ impl Geometry {
     /// chain rule through the boundary particles' velocities, u_b = Q_b Σ_k w_bk u_k putting
     /// w_bk Q_b f_b on cell k (`released` as in [`Geometry::velocities`]).
     pub fn cell_forces(&self, stress: &[SymTensor], released: &[bool]) -> Vec<[f64; 2]> {
-        let mut f = self.op.forces(stress);
+        self.gather(self.op.forces(stress), released)
+    }
+
+    /// The hourglass control's force on each cell, N, and its dissipation Φ, W
+    /// ([`ConsistentOperator::hourglass`] over the cells' pairs, with the boundary particles'
+    /// ghost velocities in the gradients): for the cells' velocities (`u`, `v`), shear
+    /// viscosities `eta` (kg/s, per cell) and coefficient `c`.
+    pub fn hourglass_forces(
+        &self,
+        u: &[f64],
+        v: &[f64],
+        released: &[bool],
+        eta: &[f64],
+        c: f64,
+    ) -> (Vec<[f64; 2]>, f64) {
+        if c == 0.0 {
+            return (vec![[0.0; 2]; self.n], 0.0);
+        }
+        let (uu, vv) = self.velocities(u, v, released);
+        let mut e = eta.to_vec();
+        e.resize(uu.len(), 0.0);
+        let (f, phi) = self.op.hourglass(&uu, &vv, &e, c, self.n);
+        (self.gather(f, released), phi)
+    }
+
+    /// 2 Σ_j κ_kj per cell (kg/s), the hourglass control's own-velocity coupling.
+    pub fn hourglass_diagonal(&self, eta: &[f64], c: f64) -> Vec<f64> {
+        let mut e = eta.to_vec();
+        e.resize(self.vol.len(), 0.0);
+        let mut d = self.op.hourglass_diagonal(&e, c, self.n);
+        d.truncate(self.n);
+        d
+    }
+
+    /// The forces on the cells of forces `f` on all particles: the boundary particles' carried
+    /// to the cells through u_b = Q_b Σ_k w_bk u_k (w_bk Q_b f_b on cell k).
+    fn gather(&self, mut f: Vec<[f64; 2]>, released: &[bool]) -> Vec<[f64; 2]> {
         let n = self.n;
         for (q, w) in self.weights.iter().enumerate() {
             let fb = self.wall_map(q, released[q], f[n + q]);
@@ -371,6 +453,44 @@ impl Geometry {
     pub fn cell_volumes(&self) -> &[f64] {
         &self.vol[..self.n]
     }
+}
+
+/// The weights w'_j with Σ w'_j f_j the value at the centre of the weighted linear least-squares
+/// fit f ≈ a + b·d to samples at offsets d_j from it with weights w_j (`(j, w_j, d_j)`):
+/// w'_j = w_j (1 − m₁ᵀ M₂⁻¹ d_j) / (S₀ − m₁ᵀ M₂⁻¹ m₁), S₀ = Σ w, m₁ = Σ w d, M₂ = Σ w d dᵀ.
+/// They reproduce linear fields exactly; with M₂ near singular (too few or collinear samples)
+/// the Shepard weights w_j/S₀ instead; none without samples.
+fn linear_weights(w: &[(u32, f64, [f64; 2])]) -> Vec<(u32, f64)> {
+    let s0: f64 = w.iter().map(|e| e.1).sum();
+    if s0 <= 0.0 {
+        return vec![];
+    }
+    let (mut m1, mut m2) = ([0.0; 2], [0.0; 3]);
+    for &(_, wj, d) in w {
+        m1[0] += wj * d[0];
+        m1[1] += wj * d[1];
+        m2[0] += wj * d[0] * d[0];
+        m2[1] += wj * d[0] * d[1];
+        m2[2] += wj * d[1] * d[1];
+    }
+    let det = m2[0] * m2[2] - m2[1] * m2[1];
+    let tr = m2[0] + m2[2];
+    let shepard = || w.iter().map(|&(j, wj, _)| (j, wj / s0)).collect();
+    if !(det > 1e-6 * tr * tr) {
+        return shepard();
+    }
+    // c = M₂⁻¹ m₁
+    let c = [
+        (m2[2] * m1[0] - m2[1] * m1[1]) / det,
+        (m2[0] * m1[1] - m2[1] * m1[0]) / det,
+    ];
+    let denom = s0 - (m1[0] * c[0] + m1[1] * c[1]);
+    if !(denom > 1e-6 * s0) {
+        return shepard();
+    }
+    w.iter()
+        .map(|&(j, wj, d)| (j, wj * (1.0 - (c[0] * d[0] + c[1] * d[1])) / denom))
+        .collect()
 }
 
 /// The Shepard mean Σ w (u, v) of normalised weights `w`.
@@ -400,10 +520,10 @@ fn boundary_lattice(
     dx: f64,
     b: f64,
     depth: f64,
-) -> (Vec<f64>, Vec<f64>, Vec<[f64; 2]>) {
+) -> (Vec<f64>, Vec<f64>, Vec<[f64; 2]>, Vec<[f64; 2]>) {
     let nc = basin.n_coast();
     if nc == 0 {
-        return (vec![], vec![], vec![]);
+        return (vec![], vec![], vec![], vec![]);
     }
     let coast: Vec<[f64; 2]> = basin
         .coast_x
@@ -430,7 +550,7 @@ fn boundary_lattice(
         i0..=i1
     };
     let rows: Vec<i64> = range(1).collect();
-    let nodes: Vec<Vec<([f64; 2], [f64; 2])>> = rows
+    let nodes: Vec<Vec<([f64; 2], [f64; 2], [f64; 2])>> = rows
         .par_iter()
         .map(|&j| {
             let yj = base[1] + j as f64 * b;
@@ -441,7 +561,11 @@ fn boundary_lattice(
                     if r2 > depth * depth || !basin.is_behind_wall(xi, yj) {
                         return None;
                     }
-                    Some(([xi, yj], basin.coast_normal[k]))
+                    let nk = basin.coast_normal[k];
+                    // the image across the coast's tangent line through the nearest point
+                    let depth = (basin.coast_x[k] - xi) * nk[0] + (basin.coast_y[k] - yj) * nk[1];
+                    let m = [xi + 2.0 * depth * nk[0], yj + 2.0 * depth * nk[1]];
+                    Some(([xi, yj], nk, m))
                 })
                 .collect()
         })
@@ -449,10 +573,179 @@ fn boundary_lattice(
     let mut x = vec![];
     let mut y = vec![];
     let mut normal = vec![];
-    for (p, n) in nodes.into_iter().flatten() {
+    let mut mirror = vec![];
+    for (p, n, m) in nodes.into_iter().flatten() {
         x.push(p[0]);
         y.push(p[1]);
         normal.push(n);
+        mirror.push(m);
     }
-    (x, y, normal)
+    (x, y, normal, mirror)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::{Config, Scheme};
+
+    /// Seeded numbers in [−1, 1) (SplitMix64).
+    fn rng(seed: &mut u64) -> f64 {
+        *seed = seed.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = *seed;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^= z >> 31;
+        (z >> 11) as f64 / (1u64 << 52) as f64 - 1.0
+    }
+
+    /// A closed 300 × 200 km box of 25-km cells, every cell moved by up to ±0.3Δx, under the
+    /// consistent scheme with wall rule `wall`.
+    fn pack(wall: WallKind, seed: &mut u64) -> crate::scenario::Initial {
+        let toml = r#"
+[grid]
+nx = 12
+ny = 8
+dx_m = 25000.0
+x0_m = 12500.0
+y0_m = 12500.0
+[domain]
+kind = "box"
+xmin_m = 0.0
+xmax_m = 300000.0
+ymin_m = 0.0
+ymax_m = 200000.0
+[physics]
+pressure = "replacement"
+p_star = 27500.0
+[wind]
+kind = "zero"
+"#;
+        let mut cfg = Config::from_toml_str(toml, &["sph.scheme=\"consistent\"".into()]).unwrap();
+        cfg.sph.wall = wall;
+        assert_eq!(cfg.sph.scheme, Scheme::Consistent);
+        let mut init = crate::scenario::build(&cfg).unwrap();
+        let c = &mut init.cells;
+        for i in 0..c.len() {
+            c.x[i] += 7500.0 * rng(seed);
+            c.y[i] += 7500.0 * rng(seed);
+            c.h[i] = 1.5 + rng(seed);
+            c.conc[i] = 0.9 + 0.1 * rng(seed).abs();
+            c.area[i] *= 1.0 + 0.4 * rng(seed);
+        }
+        init
+    }
+
+    /// The stress of the viscous-plastic law (replacement pressure) only takes energy out of
+    /// the cells, next to the walls too: over random velocity fields on a jittered pack in a
+    /// box, Σ_cells u·f = −Σ_all V σ:ε̇ to rounding, and that dissipation is never negative, for
+    /// both wall rules and for walls holding or releasing the ice.
+    #[test]
+    fn the_stress_with_walls_only_dissipates() {
+        let mut seed = 5u64;
+        for wall in [WallKind::NoSlip, WallKind::FreeSlip] {
+            let init = pack(wall, &mut seed);
+            let d = &init.dynamics;
+            let scheme = d.consistent.as_ref().unwrap();
+            let frame = scheme.frame(&init.cells.x, &init.cells.y);
+            assert!(!frame.active.is_empty());
+            let mut y = vec![];
+            init.cells.pack(&mut y);
+            let g = scheme.geometry(&frame, &init.cells, &y);
+            let n = init.cells.len();
+            let mut released_some = false;
+            for case in 0..50 {
+                // velocities up to 0.3 m/s, half the cases with a mean drift toward +x
+                let bias = if case % 2 == 0 { 0.2 } else { 0.0 };
+                let u: Vec<f64> = (0..n).map(|_| bias + 0.1 * rng(&mut seed)).collect();
+                let v: Vec<f64> = (0..n).map(|_| 0.1 * rng(&mut seed)).collect();
+                let released = g.released(&u, &v);
+                released_some |= released.iter().any(|&r| r);
+                let strain = g.strain_rates_with(&u, &v, &released);
+                let stress = g.stresses(d.rheology.as_ref(), &strain);
+                let diss = g.dissipation(&stress, &strain);
+                let f = g.cell_forces(&stress, &released);
+                let power: f64 = (0..n).map(|i| u[i] * f[i][0] + v[i] * f[i][1]).sum();
+                let scale: f64 = f
+                    .iter()
+                    .zip(&u)
+                    .zip(&v)
+                    .map(|((f, u), v)| (u * f[0]).abs() + (v * f[1]).abs())
+                    .sum();
+                assert!(diss >= 0.0, "{wall:?} case {case}: dissipation {diss}");
+                assert!(
+                    (power + diss).abs() <= 1e-10 * scale,
+                    "{wall:?} case {case}: power {power} W, dissipation {diss} W"
+                );
+            }
+            assert!(released_some, "{wall:?}: no case released the wall");
+        }
+    }
+
+    /// Strain rates of a linear velocity field are exact at every cell next to the walls when
+    /// the boundary particles carry the same field (the correction makes the operator
+    /// first-order consistent whatever the neighbourhood).
+    #[test]
+    fn linear_fields_are_exact_next_to_the_walls() {
+        let mut seed = 9u64;
+        let init = pack(WallKind::NoSlip, &mut seed);
+        let scheme = init.dynamics.consistent.as_ref().unwrap();
+        let frame = scheme.frame(&init.cells.x, &init.cells.y);
+        let mut y = vec![];
+        init.cells.pack(&mut y);
+        let g = scheme.geometry(&frame, &init.cells, &y);
+        let op = g.operator();
+        let (mut xs, mut ys) = (init.cells.x.clone(), init.cells.y.clone());
+        for &k in &frame.active {
+            xs.push(scheme.bx[k as usize]);
+            ys.push(scheme.by[k as usize]);
+        }
+        let grad = [[3e-7, -1e-7], [2e-7, 5e-8]];
+        let u: Vec<f64> = xs
+            .iter()
+            .zip(&ys)
+            .map(|(x, y)| 0.1 + grad[0][0] * x + grad[0][1] * y)
+            .collect();
+        let v: Vec<f64> = xs
+            .iter()
+            .zip(&ys)
+            .map(|(x, y)| -0.05 + grad[1][0] * x + grad[1][1] * y)
+            .collect();
+        let e = op.strain_rates(&u, &v);
+        for (i, e) in e.iter().enumerate().take(init.cells.len()) {
+            assert!(op.is_corrected(i));
+            let want = [grad[0][0], grad[1][1], 0.5 * (grad[0][1] + grad[1][0])];
+            for (got, want) in [e.xx, e.yy, e.xy].iter().zip(want) {
+                assert!(
+                    (got - want).abs() < 1e-12 * 3e-7,
+                    "cell {i}: {got} against {want}"
+                );
+            }
+        }
+    }
+
+    /// The boundary particles lie behind the walls, within the support of the coast, on the
+    /// cells' lattice shifted half a spacing, and the straight walls fall midway between them.
+    #[test]
+    fn boundary_particles_line_the_box_behind_its_walls() {
+        let mut seed = 1u64;
+        let init = pack(WallKind::NoSlip, &mut seed);
+        let scheme = init.dynamics.consistent.as_ref().unwrap();
+        let (bx, by) = scheme.boundary();
+        assert!(!bx.is_empty());
+        let basin = &init.dynamics.basin;
+        for (&x, &y) in bx.iter().zip(by) {
+            assert!(basin.is_behind_wall(x, y), "({x}, {y}) is in the box");
+            // nodes at −12.5 km, −37.5 km, ... and 312.5 km, ...: off the walls by (k + ½)Δx
+            let off = |c: f64| ((c / 25e3) - (c / 25e3).floor() - 0.5).abs();
+            assert!(
+                off(x) < 1e-9 && off(y) < 1e-9,
+                "({x}, {y}) is off the lattice"
+            );
+            let depth = (-x).max(x - 300e3).max(-y).max(y - 200e3);
+            assert!(
+                depth > 0.0 && depth <= scheme.support(),
+                "({x}, {y}) at depth {depth}"
+            );
+        }
+    }
 }

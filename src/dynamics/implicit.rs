@@ -60,6 +60,9 @@ struct Linear<'a> {
     g: &'a Geometry,
     cells: &'a [CellConst],
     visc: Vec<(f64, f64)>,
+    /// The cells' shear viscosities for the hourglass control, and its coefficient.
+    eta: Vec<f64>,
+    hourglass: f64,
     /// −∂τ_w/∂u at the iterate per cell, kg/m²/s: the water drag's Newton linearisation.
     drag: Vec<[[f64; 2]; 2]>,
     /// The boundary particles the ice leaves, frozen at the iterate.
@@ -80,7 +83,16 @@ impl Linear<'_> {
             .zip(&self.visc)
             .map(|(e, &(z, eta))| viscous(e, z, eta))
             .collect();
-        let f = self.g.cell_forces(&stress, &self.released);
+        let mut f = self.g.cell_forces(&stress, &self.released);
+        if self.hourglass > 0.0 {
+            let (fh, _) =
+                self.g
+                    .hourglass_forces(&u, &v, &self.released, &self.eta, self.hourglass);
+            for (f, h) in f.iter_mut().zip(fh) {
+                f[0] += h[0];
+                f[1] += h[1];
+            }
+        }
         let vol = self.g.cell_volumes();
         w.iter()
             .enumerate()
@@ -298,6 +310,9 @@ impl CellSystem<'_> {
             let fp = g.cell_forces(&pressure, &released);
             let visc: Vec<(f64, f64)> = vs.iter().map(|v| (v.zeta, v.eta)).collect();
             let diag = g.operator().viscous_diagonal(&visc);
+            let eta: Vec<f64> = vs[..n].iter().map(|v| v.eta).collect();
+            let hg = scheme.hourglass();
+            let hdiag = g.hourglass_diagonal(&eta, hg);
             let vol = g.cell_volumes();
             let mut drag = Vec::with_capacity(n);
             let mut b = Vec::with_capacity(n);
@@ -316,7 +331,7 @@ impl CellSystem<'_> {
                     k.m_dt * k.u0[0] + k.push[0] + tw[0] + ju[0] + fp[i][0] / vol[i],
                     k.m_dt * k.u0[1] + k.push[1] + tw[1] + ju[1] + fp[i][1] / vol[i],
                 ]);
-                let dg = k.m_dt + k.nudge;
+                let dg = k.m_dt + k.nudge + hdiag[i] / vol[i];
                 let blk = [
                     [
                         dg + j[0][0] - diag[i].xx / vol[i],
@@ -337,6 +352,8 @@ impl CellSystem<'_> {
                 g: &g,
                 cells: &cells,
                 visc,
+                eta,
+                hourglass: hg,
                 drag,
                 released: released.clone(),
                 b,
@@ -355,7 +372,9 @@ impl CellSystem<'_> {
                     ),
                 });
             }
-            if r <= settings.picard_tol {
+            // at least one solve: a state near its steady one has a small residual at the start
+            // velocity, and accepting it unchanged would stall the approach
+            if r <= settings.picard_tol && report.outer > 0 {
                 break;
             }
             if report.outer as usize >= settings.picard_max {

@@ -378,6 +378,7 @@ impl Dynamics {
         let consistent = (cfg.sph.scheme == crate::config::Scheme::Consistent).then(|| {
             Consistent::new(
                 cfg.sph.support_m.expect("resolved"),
+                cfg.sph.hourglass,
                 cfg.sph.wall,
                 &basin,
                 [cfg.grid.x0_m, cfg.grid.y0_m],

@@ -120,6 +120,8 @@ pub struct ConsistentOperator {
     nbr: Vec<u32>,
     /// ∇W_ij = ∇_{x_i} W(|x_i − x_j|) per pair, 1/m³.
     dw: Vec<[f64; 2]>,
+    /// g_ij = (dW/dr)/r per pair (negative inside the support), 1/m⁴: ∇W_ij = g_ij (x_i − x_j).
+    gs: Vec<f64>,
     /// L_i as the symmetric (xx, yy, xy).
     corr: Vec<SymTensor>,
     /// Whether L_i = M_i⁻¹ (else the identity).
@@ -159,7 +161,7 @@ impl ConsistentOperator {
                     .collect();
                 js.sort_unstable();
                 let mut m = SymTensor::default();
-                let pairs: Vec<(u32, [f64; 2])> = js
+                let pairs: Vec<(u32, [f64; 2], f64)> = js
                     .into_iter()
                     .map(|j| {
                         let ju = j as usize;
@@ -170,7 +172,7 @@ impl ConsistentOperator {
                         m.xx += c * dx * dx;
                         m.yy += c * dy * dy;
                         m.xy += c * dx * dy;
-                        (j, [g * dx, g * dy])
+                        (j, [g * dx, g * dy], g)
                     })
                     .collect();
                 let (l, ok) = invert_guarded(m);
@@ -182,14 +184,16 @@ impl ConsistentOperator {
             start: Vec::with_capacity(n + 1),
             nbr: Vec::new(),
             dw: Vec::new(),
+            gs: Vec::new(),
             corr: Vec::with_capacity(n),
             corrected: Vec::with_capacity(n),
         };
         op.start.push(0);
         for Row { pairs, l, ok } in per {
-            for (j, d) in pairs {
+            for (j, d, g) in pairs {
                 op.nbr.push(j);
                 op.dw.push(d);
+                op.gs.push(g);
             }
             op.start.push(op.nbr.len());
             op.corr.push(l);
@@ -285,6 +289,152 @@ impl ConsistentOperator {
             .collect()
     }
 
+    /// The full velocity gradients G_i = Σ_j V_j (u_j − u_i) ⊗ g_ij as (∂u/∂x, ∂u/∂y, ∂v/∂x,
+    /// ∂v/∂y), 1/s.
+    pub fn velocity_gradients(&self, u: &[f64], v: &[f64]) -> Vec<[f64; 4]> {
+        self.check_len(u.len());
+        self.check_len(v.len());
+        (0..self.len())
+            .into_par_iter()
+            .map(|i| {
+                let li = self.corr[i];
+                let mut g = [0.0; 4];
+                for p in self.start[i]..self.start[i + 1] {
+                    let j = self.nbr[p] as usize;
+                    let gij = li.dot(self.dw[p]);
+                    let (du, dv) = (self.vol[j] * (u[j] - u[i]), self.vol[j] * (v[j] - v[i]));
+                    g[0] += du * gij[0];
+                    g[1] += du * gij[1];
+                    g[2] += dv * gij[0];
+                    g[3] += dv * gij[1];
+                }
+                g
+            })
+            .collect()
+    }
+
+    /// The hourglass (zero-energy-mode) control: the forces and the rate Φ of the dissipation
+    /// Φ = ½ Σ_i Σ_{j∈N(i)} κ_ij |e_ij|², summed over ordered pairs of the first `mobile`
+    /// particles, with e_ij = u_j − u_i − ½ (G_i + G_j)(x_j − x_i) the part of a pair's velocity
+    /// difference the gradients do not explain, κ_ij = c (η_i + η_j)/2 V_i V_j |g_ij| (kg/s)
+    /// for per-particle viscosities `eta` (kg/s). e vanishes for every quadratic field where
+    /// the gradients are exact for it (symmetric neighbourhoods) and for every linear field,
+    /// so the control leaves smooth flow alone, while the 2Δx mode, whose gradients vanish,
+    /// is damped at the rate of the viscosity. The forces are f = −∂Φ/∂u exactly (through G
+    /// too, by [`ConsistentOperator::forces_general`]), so Σ u·f = −2Φ ≤ 0 and they sum to
+    /// zero.
+    pub fn hourglass(
+        &self,
+        u: &[f64],
+        v: &[f64],
+        eta: &[f64],
+        c: f64,
+        mobile: usize,
+    ) -> (Vec<[f64; 2]>, f64) {
+        self.check_len(eta.len());
+        let grad = self.velocity_gradients(u, v);
+        // per particle: the direct force Σ_j 2 κ e_ij, S_i = −Σ_j κ e_ij ⊗ r_ij and Φ_i
+        let per: Vec<([f64; 2], [f64; 4], f64)> = (0..self.len())
+            .into_par_iter()
+            .map(|i| {
+                let (mut f, mut sm, mut phi) = ([0.0; 2], [0.0; 4], 0.0);
+                if i >= mobile {
+                    return (f, sm, phi);
+                }
+                for p in self.start[i]..self.start[i + 1] {
+                    let j = self.nbr[p] as usize;
+                    if j >= mobile {
+                        continue;
+                    }
+                    let g = self.gs[p];
+                    if g == 0.0 {
+                        continue; // at the support's edge: κ = 0
+                    }
+                    // r = x_j − x_i = −∇W_ij / g
+                    let r = [-self.dw[p][0] / g, -self.dw[p][1] / g];
+                    let (gi, gj) = (grad[i], grad[j]);
+                    let e = [
+                        u[j] - u[i] - 0.5 * ((gi[0] + gj[0]) * r[0] + (gi[1] + gj[1]) * r[1]),
+                        v[j] - v[i] - 0.5 * ((gi[2] + gj[2]) * r[0] + (gi[3] + gj[3]) * r[1]),
+                    ];
+                    let k = c * 0.5 * (eta[i] + eta[j]) * self.vol[i] * self.vol[j] * (-g);
+                    f[0] += 2.0 * k * e[0];
+                    f[1] += 2.0 * k * e[1];
+                    sm[0] -= k * e[0] * r[0];
+                    sm[1] -= k * e[0] * r[1];
+                    sm[2] -= k * e[1] * r[0];
+                    sm[3] -= k * e[1] * r[1];
+                    phi += 0.5 * k * (e[0] * e[0] + e[1] * e[1]);
+                }
+                (f, sm, phi)
+            })
+            .collect();
+        let stress: Vec<[f64; 4]> = per
+            .iter()
+            .zip(&self.vol)
+            .map(|((_, s, _), &vi)| s.map(|x| x / vi))
+            .collect();
+        let chain = self.forces_general(&stress);
+        let phi = per.iter().map(|p| p.2).sum();
+        let f = per
+            .iter()
+            .zip(chain)
+            .map(|((d, _, _), c)| [d[0] + c[0], d[1] + c[1]])
+            .collect();
+        (f, phi)
+    }
+
+    /// 2 Σ_j κ_kj per particle (kg/s): the direct part of −∂f_k/∂u_k of
+    /// [`ConsistentOperator::hourglass`], for an implicit solve's preconditioner.
+    pub fn hourglass_diagonal(&self, eta: &[f64], c: f64, mobile: usize) -> Vec<f64> {
+        self.check_len(eta.len());
+        (0..self.len())
+            .into_par_iter()
+            .map(|i| {
+                if i >= mobile {
+                    return 0.0;
+                }
+                (self.start[i]..self.start[i + 1])
+                    .filter(|&p| (self.nbr[p] as usize) < mobile)
+                    .map(|p| {
+                        let j = self.nbr[p] as usize;
+                        2.0 * c
+                            * 0.5
+                            * (eta[i] + eta[j])
+                            * self.vol[i]
+                            * self.vol[j]
+                            * (-self.gs[p])
+                    })
+                    .sum()
+            })
+            .collect()
+    }
+
+    /// The forces f_k = V_k Σ_j V_j (σ_k L_k + σ_j L_j) ∇W_kj of general (not necessarily
+    /// symmetric) per-particle tensors σ = (xx, xy, yx, yy): the negative derivative of
+    /// Σ_i V_i σ_i : G_i in the velocities.
+    pub fn forces_general(&self, stress: &[[f64; 4]]) -> Vec<[f64; 2]> {
+        self.check_len(stress.len());
+        let mul =
+            |s: &[f64; 4], g: [f64; 2]| [s[0] * g[0] + s[1] * g[1], s[2] * g[0] + s[3] * g[1]];
+        (0..self.len())
+            .into_par_iter()
+            .map(|i| {
+                let li = self.corr[i];
+                let mut f = [0.0; 2];
+                for p in self.start[i]..self.start[i + 1] {
+                    let j = self.nbr[p] as usize;
+                    let dw = self.dw[p];
+                    let a = mul(&stress[i], li.dot(dw));
+                    let b = mul(&stress[j], self.corr[j].dot(dw));
+                    f[0] += self.vol[j] * (a[0] + b[0]);
+                    f[1] += self.vol[j] * (a[1] + b[1]);
+                }
+                [self.vol[i] * f[0], self.vol[i] * f[1]]
+            })
+            .collect()
+    }
+
     fn check_len(&self, n: usize) {
         assert_eq!(
             n,
@@ -366,7 +516,7 @@ fn add_block(d: &mut SymTensor, vol: f64, (zeta, eta): (f64, f64), c: [f64; 2]) 
 /// One particle's part of [`ConsistentOperator::new`]: its pairs (neighbour, ∇W_ij), L_i and
 /// whether L_i is corrected.
 struct Row {
-    pairs: Vec<(u32, [f64; 2])>,
+    pairs: Vec<(u32, [f64; 2], f64)>,
     l: SymTensor,
     ok: bool,
 }
@@ -847,5 +997,88 @@ mod tests {
             }
         }
         assert!(largest > 0.0);
+    }
+
+    /// The hourglass control is exactly dissipative (Σ u·f = −2Φ), conserves momentum, leaves
+    /// linear fields alone everywhere and quadratic fields in the interior of a lattice, and
+    /// damps the 2Δx mode that has no strain rate.
+    #[test]
+    fn hourglass_control_damps_only_what_the_gradients_miss() {
+        let mut rng = Rng(31);
+        let c = Cloud::jittered(10, &mut rng);
+        let op = c.op();
+        let n = c.len();
+        let eta: Vec<f64> = (0..n).map(|_| 1e11 * rng.range(0.5, 2.0)).collect();
+        for case in 0..20 {
+            let (u, v) = random_velocity(n, 0.1, &mut rng);
+            let mobile = if case % 2 == 0 { n } else { n - 15 };
+            let (f, phi) = op.hourglass(&u, &v, &eta, 1.0, mobile);
+            let power: f64 = (0..n).map(|i| u[i] * f[i][0] + v[i] * f[i][1]).sum();
+            let scale: f64 = (0..n)
+                .map(|i| (u[i] * f[i][0]).abs() + (v[i] * f[i][1]).abs())
+                .sum();
+            assert!(phi > 0.0);
+            assert!(
+                (power + 2.0 * phi).abs() <= 1e-10 * scale,
+                "case {case}: {power} {phi}"
+            );
+            let (sx, sy) = f.iter().fold((0.0, 0.0), |(a, b), f| (a + f[0], b + f[1]));
+            let fmax = f.iter().map(|f| f[0].hypot(f[1])).fold(0.0, f64::max);
+            assert!(
+                sx.abs().max(sy.abs()) <= 1e-12 * fmax * n as f64,
+                "momentum {sx} {sy}"
+            );
+        }
+        // a linear field: no force anywhere (the jittered cloud, edges included)
+        let u: Vec<f64> = (0..n)
+            .map(|i| 0.1 + 3e-7 * c.x[i] - 1e-7 * c.y[i])
+            .collect();
+        let v: Vec<f64> = (0..n)
+            .map(|i| -0.2 + 2e-7 * c.x[i] + 4e-7 * c.y[i])
+            .collect();
+        let (_, phi_linear) = op.hourglass(&u, &v, &eta, 1.0, n);
+        // the 2Δx mode on a regular lattice: gradients zero in the interior, Φ large
+        let mut reg = Rng(0);
+        let mut lat = Cloud::jittered(24, &mut reg);
+        for j in 0..24 {
+            for i in 0..24 {
+                lat.x[j * 24 + i] = -2.0e6 + DX * i as f64;
+                lat.y[j * 24 + i] = 1.5e6 + DX * j as f64;
+                lat.vol[j * 24 + i] = DX * DX;
+            }
+        }
+        let lop = lat.op();
+        let m = lat.len();
+        let ones = vec![1e11; m];
+        let zig: Vec<f64> = (0..m)
+            .map(|k| if (k % 24) % 2 == 0 { 0.01 } else { -0.01 })
+            .collect();
+        let zero = vec![0.0; m];
+        let (_, phi_zig) = lop.hourglass(&zig, &zero, &ones, 1.0, m);
+        // a quadratic field: only the edges contribute, where the gradients are not exact; a
+        // force reaches 3 supports (9Δx) from the pairs it comes from
+        let quad: Vec<f64> = (0..m)
+            .map(|k| 1e-12 * (lat.y[k] - 1.5e6 - 11.5 * DX).powi(2))
+            .collect();
+        let (fq, _) = lop.hourglass(&quad, &zero, &ones, 1.0, m);
+        let inner = (10..14).flat_map(|j| (10..14).map(move |i| j * 24 + i));
+        let worst_inner = inner.map(|k| fq[k][0].hypot(fq[k][1])).fold(0.0, f64::max);
+        let (_, phi_quad) = lop.hourglass(&quad, &zero, &ones, 1.0, m);
+        assert!(
+            phi_linear < 1e-20 * phi_zig,
+            "linear {phi_linear}, zigzag {phi_zig}"
+        );
+        assert!(
+            phi_quad < 1e-3 * phi_zig,
+            "quadratic {phi_quad}, zigzag {phi_zig}"
+        );
+        let (fz, _) = lop.hourglass(&zig, &zero, &ones, 1.0, m);
+        let zig_inner = fz[12 * 24 + 12][0].abs();
+        assert!(
+            worst_inner < 1e-9 * zig_inner,
+            "quadratic {worst_inner}, zigzag {zig_inner}"
+        );
+        // and the zigzag's force opposes it: it is damped
+        assert!(fz[12 * 24 + 12][0] * zig[12 * 24 + 12] < 0.0);
     }
 }

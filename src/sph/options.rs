@@ -96,6 +96,10 @@ pub struct SphConfig {
     pub support_m: Option<f64>,
     /// How the consistent scheme's boundary particles move.
     pub wall: WallKind,
+    /// The consistent scheme's hourglass control c: the pairwise damping, at c times the
+    /// local shear viscosity, of the velocity differences the gradients do not explain
+    /// (docs/model.md §13.3) **[choice]** 1.
+    pub hourglass: f64,
     /// Kernel convention.
     pub kernel: KernelKind,
     /// SPH length scale L for strain rates and interpolation, m (Table 1: 150 km; default 1.5Δx).
@@ -155,6 +159,7 @@ impl Default for SphConfig {
             scheme: Scheme::default(),
             support_m: None,
             wall: WallKind::default(),
+            hourglass: 1.0,
             kernel: KernelKind::Gaussian,
             length_scale_m: None,
             smoothing_length_m: None,
@@ -191,6 +196,12 @@ impl SphConfig {
         resolved("sph.smoothing_length_m", self.smoothing_length_m)?;
         resolved("sph.advect_length_m", self.advect_length_m)?;
         resolved("sph.support_m", self.support_m)?;
+        if !(self.hourglass.is_finite() && self.hourglass >= 0.0) {
+            bail!(
+                "config key `sph.hourglass` must be a finite number ≥ 0, got {}",
+                self.hourglass
+            );
+        }
         for (key, v) in [
             ("smooth_velocity", self.smooth_velocity),
             ("smooth_ice", self.smooth_ice),
