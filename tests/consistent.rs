@@ -82,6 +82,7 @@ fn poiseuille_error(dx: f64) -> f64 {
     assert!((tau - 0.156).abs() < 1e-12);
     let (eta, w) = (1e11, 200e3);
     let sim = run(cfg, 4.0);
+    energy_closes(&sim);
     let c = &sim.cells;
     let peak = tau * w * w / (8.0 * eta);
     let (mut sum, mut n, mut cross) = (0.0, 0, 0.0f64);
@@ -97,6 +98,30 @@ fn poiseuille_error(dx: f64) -> f64 {
     // no zero-energy (2Δx) pattern: before the hourglass control it reached 75 % of the peak
     assert!(cross < 1e-2 * peak, "cross-channel speed {cross} m/s");
     (sum / n as f64).sqrt() / peak
+}
+
+/// The run's energy budget: the stress only dissipates, and the kinetic-energy change equals the
+/// works less the dissipation, up to backward Euler's own ½ Σ m |Δu|² and the solver's
+/// tolerance (measured: the two agree to 0.5 % in the ridging case).
+fn energy_closes(sim: &Simulation) {
+    let e = sim
+        .steps
+        .iter()
+        .filter_map(|s| s.energy)
+        .reduce(|mut a, b| {
+            a.add(&b);
+            a
+        })
+        .expect("implicit steps have an energy budget");
+    assert!(e.rheology_dissipation_j > 0.0, "{e:?}");
+    assert!(e.time_stepping_j >= 0.0, "{e:?}");
+    let scale = e.wind_j.abs() + e.water_drag_j.abs() + e.rheology_dissipation_j;
+    assert!(
+        (e.residual_j + e.time_stepping_j).abs() <= 1e-3 * scale,
+        "residual {} J against the time stepping's {} J (scale {scale} J)",
+        e.residual_j,
+        e.time_stepping_j
+    );
 }
 
 #[test]

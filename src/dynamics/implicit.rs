@@ -8,7 +8,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::{CellSystem, Geometry, MomentumParams, air_stress, water_stress};
+use super::{CellSystem, EnergyBudget, Geometry, MomentumParams, air_stress, water_stress};
 use crate::integrate::{ImplicitFailure, ImplicitReport};
 use crate::rheology::Viscosities;
 use crate::sph::SymTensor;
@@ -45,6 +45,9 @@ struct CellConst {
     m_dt: f64,
     /// Air stress, coastal force and the nudge's pull toward its target, N/m².
     push: [f64; 2],
+    /// The air stress and the coastal force alone, N/m².
+    air: [f64; 2],
+    coast: [f64; 2],
     /// Nudging rate × m, kg/m²/s.
     nudge: f64,
     /// The ocean's velocity, m/s.
@@ -231,6 +234,64 @@ fn bicgstab(lin: &Linear, x: &mut Vec<[f64; 2]>, tol: f64, max: usize) -> (u64, 
 }
 
 impl CellSystem<'_> {
+    /// The energy budget of a converged step to the cells' velocities `u`.
+    fn step_energy(
+        &self,
+        g: &Geometry,
+        cells: &[CellConst],
+        u: &[[f64; 2]],
+        dt: f64,
+    ) -> EnergyBudget {
+        let d = self.dynamics;
+        let p = &d.params;
+        let (uu, vv): (Vec<f64>, Vec<f64>) = u.iter().map(|w| (w[0], w[1])).unzip();
+        let released = {
+            let (u0, v0): (Vec<f64>, Vec<f64>) = cells.iter().map(|c| (c.u0[0], c.u0[1])).unzip();
+            g.released(&u0, &v0)
+        };
+        let mut e = EnergyBudget::default();
+        let rheology = d.rheology.as_ref();
+        if rheology.has_stress() {
+            let strain = g.strain_rates_with(&uu, &vv, &released);
+            let stress = g.stresses(rheology, &strain);
+            e.rheology_dissipation_j = g.dissipation(&stress, &strain) * dt;
+            let hg = d.consistent.as_ref().map_or(0.0, |c| c.hourglass());
+            if hg > 0.0 {
+                let eta: Vec<f64> = g.viscosities(rheology, &strain)[..u.len()]
+                    .iter()
+                    .map(|v| v.eta)
+                    .collect();
+                let (_, phi) = g.hourglass_forces(&uu, &vv, &released, &eta, hg);
+                e.rheology_dissipation_j += 2.0 * phi * dt;
+            }
+        }
+        let vol = g.cell_volumes();
+        for (i, k) in cells.iter().enumerate() {
+            let (ui, v) = (u[i], vol[i] * dt);
+            let dot = |f: [f64; 2]| v * (f[0] * ui[0] + f[1] * ui[1]);
+            let nudge_target = [
+                k.push[0] - k.air[0] - k.coast[0],
+                k.push[1] - k.air[1] - k.coast[1],
+            ];
+            e.wind_j += dot(k.air);
+            e.coast_j += dot(k.coast);
+            e.nudging_j += dot([
+                nudge_target[0] - k.nudge * ui[0],
+                nudge_target[1] - k.nudge * ui[1],
+            ]);
+            e.water_drag_j += dot(water_stress(p, k.uw, ui));
+            let mass = k.m * vol[i];
+            let du = [ui[0] - k.u0[0], ui[1] - k.u0[1]];
+            e.kinetic_change_j += 0.5
+                * mass
+                * (ui[0] * ui[0] + ui[1] * ui[1] - k.u0[0] * k.u0[0] - k.u0[1] * k.u0[1]);
+            e.time_stepping_j += 0.5 * mass * (du[0] * du[0] + du[1] * du[1]);
+        }
+        e.residual_j = e.kinetic_change_j
+            - (e.wind_j + e.water_drag_j + e.coast_j + e.nudging_j - e.rheology_dissipation_j);
+        e
+    }
+
     /// One implicit step of size `dt` from (t, `y`), in place (see the module docs).
     pub fn solve_implicit(
         &mut self,
@@ -267,6 +328,8 @@ impl CellSystem<'_> {
                         air[0] + coast[0] + nudge * target[0],
                         air[1] + coast[1] + nudge * target[1],
                     ],
+                    air,
+                    coast,
                     nudge,
                     uw: d.ocean.at(t1, s[0], s[1]),
                     f: d.f_at(s[0], s[1]),
@@ -417,6 +480,8 @@ impl CellSystem<'_> {
             report.linear += its;
             report.applications += apps;
         }
+        let e = self.step_energy(&g, &cells, &u, dt);
+        self.energy.get_or_insert_with(Default::default).add(&e);
         for i in 0..n {
             let drift = self.nudge.get(i).map_or([0.0; 2], |nu| nu.drift);
             y[4 * i] += dt * (u[i][0] + drift[0]);

@@ -4,11 +4,13 @@
 //! h, A and area after each accepted sub-step (eqs 10–11).
 
 mod consistent;
+mod energy;
 mod implicit;
 
 use rayon::prelude::*;
 
 pub use consistent::{Consistent, Evaluated, Frame, Geometry};
+pub use energy::EnergyBudget;
 pub use implicit::ImplicitSettings;
 
 use crate::cells::Cells;
@@ -1024,6 +1026,8 @@ pub struct CellSystem<'a> {
     /// The consistent scheme's boundary particles in reach over the full step (`None` with the
     /// paper's scheme).
     pub frame: Option<Frame>,
+    /// The energy budget of the implicit steps taken (`None` until one is).
+    pub energy: Option<EnergyBudget>,
 }
 
 impl<'a> CellSystem<'a> {
@@ -1099,6 +1103,7 @@ impl<'a> CellSystem<'a> {
             coast_clear,
             nudge: &[],
             frame,
+            energy: None,
         }
     }
 

@@ -66,11 +66,11 @@ impl Implicit {
                         });
                     }
                     Some(Ok(r)) => {
-                        stats.count_implicit(&r);
+                        stats.count_implicit(&r, true);
                         break;
                     }
                     Some(Err(f)) => {
-                        stats.count_implicit(&f.report);
+                        stats.count_implicit(&f.report, false);
                         stats.rejected += 1;
                         if 0.5 * h < self.h_min {
                             return Err(IntegrateError::Implicit {

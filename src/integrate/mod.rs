@@ -712,12 +712,14 @@ pub struct StepStats {
 }
 
 impl StepStats {
-    /// Count one implicit solve (accepted or not).
-    pub fn count_implicit(&mut self, r: &ImplicitReport) {
+    /// Count one implicit solve; the residual of an `accepted` one enters `worst_residual`.
+    pub fn count_implicit(&mut self, r: &ImplicitReport, accepted: bool) {
         self.outer_iterations += r.outer;
         self.linear_iterations += r.linear;
         self.rhs_evals += r.applications;
-        self.worst_residual = self.worst_residual.max(r.residual);
+        if accepted {
+            self.worst_residual = self.worst_residual.max(r.residual);
+        }
     }
 
     /// Minimum, median and maximum accepted sub-step size, or `None` if no step was accepted.

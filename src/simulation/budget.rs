@@ -98,6 +98,9 @@ pub struct FullStepInfo {
     pub merged: usize,
     /// See `created`.
     pub melted: usize,
+    /// The step's kinetic-energy budget (implicit steps of the consistent scheme only).
+    #[serde(default)]
+    pub energy: Option<crate::dynamics::EnergyBudget>,
 }
 
 /// The ice volume budget of a run, m³: every change of Σ a·h by its process. The sources, the
@@ -182,8 +185,13 @@ pub fn budget_csv(sim: &Simulation, volume_start: f64) -> String {
         write!(s, ",export_area_km2_{n},export_volume_km3_{n}").unwrap();
     }
     s.push_str(
-        ",growth_km3,clipping_km3,smoothing_km3,export_km3,melted_km3,merging_km3,created_km3,area_reset_km3,closure,residual\n",
+        ",growth_km3,clipping_km3,smoothing_km3,export_km3,melted_km3,merging_km3,created_km3,area_reset_km3,closure,residual",
     );
+    let energy = sim.steps.iter().any(|st| st.energy.is_some());
+    if energy {
+        s.push_str(",wind_work_gj,water_drag_work_gj,rheology_dissipation_gj,coast_work_gj,nudging_work_gj,kinetic_change_gj,time_stepping_dissipation_gj,energy_residual_gj");
+    }
+    s.push('\n');
     let start = sim.cfg.start();
     let (mut v_prev, mut e_prev) = (volume_start, vec![(0.0, 0.0); sim.export.len()]);
     for st in &sim.steps {
@@ -212,7 +220,7 @@ pub fn budget_csv(sim: &Simulation, volume_start: f64) -> String {
         let closure = (st.volume_m3 - v_prev - b.total_m3()) / v_prev.max(1.0);
         v_prev = st.volume_m3;
         let km3 = |v: f64| v / 1e9;
-        writeln!(
+        write!(
             s,
             ",{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.2e},{:.2e}",
             km3(b.sources_m3),
@@ -227,6 +235,24 @@ pub fn budget_csv(sim: &Simulation, volume_start: f64) -> String {
             b.worst_step_residual
         )
         .unwrap();
+        if energy {
+            let e = st.energy.unwrap_or_default();
+            let gj = |v: f64| v / 1e9;
+            write!(
+                s,
+                ",{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6}",
+                gj(e.wind_j),
+                gj(e.water_drag_j),
+                gj(e.rheology_dissipation_j),
+                gj(e.coast_j),
+                gj(e.nudging_j),
+                gj(e.kinetic_change_j),
+                gj(e.time_stepping_j),
+                gj(e.residual_j)
+            )
+            .unwrap();
+        }
+        s.push('\n');
     }
     s
 }

@@ -281,7 +281,7 @@ impl Simulation {
         // The accepted sub-steps advance h, A and area in place: a failed step puts the cells
         // back, so the crash state is the last good full step's (and finite).
         let before = self.cells.clone();
-        let integrated = {
+        let (integrated, energy) = {
             let mut sys = CellSystem::new(
                 &self.dynamics,
                 &mut self.cells,
@@ -289,32 +289,35 @@ impl Simulation {
                 &mut sources,
             );
             sys.nudge = &self.nudge;
-            self.rk
-                .integrate(
-                    &mut sys,
-                    t0,
-                    t0 + dt,
-                    &mut self.y,
-                    &self.tol,
-                    &mut step_stats,
-                )
-                .map_err(|e| {
-                    let at = match &e {
-                        IntegrateError::StepSizeUnderflow { component, .. } => {
-                            let i = component / 4;
-                            let what = ["x", "y", "u", "v"][component % 4];
-                            format!("; the worst error is in {what} of {}", self.cell_report(t0, i))
-                        }
-                        _ => String::new(),
-                    };
-                    anyhow::Error::new(e).context(format!(
-                        "the {:?} integrator failed in the full step starting at {} s (day {:.2}){at}",
-                        self.cfg.time.integrator,
-                        t0,
-                        t0 / crate::config::DAY_S
-                    ))
-                })
+            let r = self.rk.integrate(
+                &mut sys,
+                t0,
+                t0 + dt,
+                &mut self.y,
+                &self.tol,
+                &mut step_stats,
+            );
+            (r, sys.energy)
         };
+        let integrated = integrated.map_err(|e| {
+            let at = match &e {
+                IntegrateError::StepSizeUnderflow { component, .. } => {
+                    let i = component / 4;
+                    let what = ["x", "y", "u", "v"][component % 4];
+                    format!(
+                        "; the worst error is in {what} of {}",
+                        self.cell_report(t0, i)
+                    )
+                }
+                _ => String::new(),
+            };
+            anyhow::Error::new(e).context(format!(
+                "the {:?} integrator failed in the full step starting at {} s (day {:.2}){at}",
+                self.cfg.time.integrator,
+                t0,
+                t0 / crate::config::DAY_S
+            ))
+        });
         if let Err(e) = integrated {
             self.cells = before;
             return Err(e);
@@ -362,6 +365,7 @@ impl Simulation {
         };
         self.budget.add(&step_budget);
         self.steps.push(FullStepInfo {
+            energy,
             budget: step_budget,
             ice_area_m2: self.cells.ice_area(),
             volume_m3: v7,

@@ -38,6 +38,17 @@ pub struct CellCount {
     pub cells: Vec<usize>,
 }
 
+/// The implicit solve's counts over a run (`run.json` key `implicit`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ImplicitSummary {
+    /// Outer (Picard) iterations, rejected steps included.
+    pub outer_iterations: u64,
+    /// Linear-solver (BiCGSTAB) iterations.
+    pub linear_iterations: u64,
+    /// The largest final residual of a step, relative to the RMS wind stress.
+    pub worst_residual: f64,
+}
+
 /// The content of `run.json`. Its keys are written in alphabetical order.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct RunSummary {
@@ -87,6 +98,13 @@ pub struct RunSummary {
     pub merges: usize,
     /// The ice volume budget.
     pub volume_budget: VolumeBudget,
+    /// The implicit solve's outer (Picard) and linear (BiCGSTAB) iterations and the largest
+    /// final residual of an accepted step, relative to the wind stress (absent without it).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub implicit: Option<ImplicitSummary>,
+    /// The kinetic-energy budget of the implicit steps, J (absent without any).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub energy_budget: Option<crate::dynamics::EnergyBudget>,
     /// New cells made in freezing open water, with their ice.
     pub created: Export,
     /// Ice volume at the start, m³.
@@ -165,6 +183,19 @@ impl RunSummary {
             melted: sim.melted.clone(),
             merges: sim.merges,
             volume_budget: sim.budget.clone(),
+            implicit: (sim.stats.outer_iterations > 0).then(|| ImplicitSummary {
+                outer_iterations: sim.stats.outer_iterations,
+                linear_iterations: sim.stats.linear_iterations,
+                worst_residual: sim.stats.worst_residual,
+            }),
+            energy_budget: sim
+                .steps
+                .iter()
+                .filter_map(|s| s.energy)
+                .reduce(|mut a, b| {
+                    a.add(&b);
+                    a
+                }),
             created: sim.created.clone(),
             ice_volume_start_m3: volume_start,
             ice_volume_end_m3: sim.cells.volume(),

@@ -256,6 +256,7 @@ fn yearly_ranges_and_export_per_year() {
                 created: 0,
                 merged: 0,
                 melted: 0,
+                energy: None,
             }
         })
         .collect();
