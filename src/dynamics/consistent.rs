@@ -69,7 +69,11 @@ impl Consistent {
         dx: f64,
     ) -> Self {
         let b = dx;
-        let (bx, by, normal, mirror) = boundary_lattice(basin, origin, dx, b, support);
+        let nodes = boundary_lattice(basin, origin, dx, b, support);
+        let bx: Vec<f64> = nodes.iter().map(|n| n.at[0]).collect();
+        let by: Vec<f64> = nodes.iter().map(|n| n.at[1]).collect();
+        let normal = nodes.iter().map(|n| n.normal).collect();
+        let mirror = nodes.iter().map(|n| n.mirror).collect();
         let tree = (!bx.is_empty()).then(|| {
             let e: Vec<[f64; 2]> = bx.iter().zip(&by).map(|(&x, &y)| [x, y]).collect();
             ImmutableKdTree::new_from_slice(&e).expect("fewer than 2^32 points")
@@ -123,7 +127,7 @@ impl Consistent {
                     .within::<SquaredEuclidean<f64>>(r * r)
                     .execute()
                     .into_iter()
-                    .map(|n| n.item as u32)
+                    .map(|n| n.item)
                     .collect()
             })
             .collect();
@@ -188,8 +192,7 @@ impl Consistent {
                         (j, vol[ju] * kern.w(d[0] * d[0] + d[1] * d[1]), d)
                     })
                     .collect();
-                let w = linear_weights(&w);
-                w
+                linear_weights(&w)
             })
             .collect();
         let h = cells.h.clone();
@@ -476,7 +479,7 @@ fn linear_weights(w: &[(u32, f64, [f64; 2])]) -> Vec<(u32, f64)> {
     let det = m2[0] * m2[2] - m2[1] * m2[1];
     let tr = m2[0] + m2[2];
     let shepard = || w.iter().map(|&(j, wj, _)| (j, wj / s0)).collect();
-    if !(det > 1e-6 * tr * tr) {
+    if det.is_nan() || det <= 1e-6 * tr * tr {
         return shepard();
     }
     // c = M₂⁻¹ m₁
@@ -485,7 +488,7 @@ fn linear_weights(w: &[(u32, f64, [f64; 2])]) -> Vec<(u32, f64)> {
         (m2[0] * m1[1] - m2[1] * m1[0]) / det,
     ];
     let denom = s0 - (m1[0] * c[0] + m1[1] * c[1]);
-    if !(denom > 1e-6 * s0) {
+    if denom.is_nan() || denom <= 1e-6 * s0 {
         return shepard();
     }
     w.iter()
@@ -508,22 +511,24 @@ fn strain_rate(e: &SymTensor) -> StrainRate {
     }
 }
 
+/// A boundary particle: its position, the ocean-pointing normal of its nearest coastal point
+/// and its mirror image across the coast, m.
+struct Node {
+    at: [f64; 2],
+    normal: [f64; 2],
+    mirror: [f64; 2],
+}
+
 /// The boundary particles of a basin: the nodes of the square lattice of spacing `b`, offset
 /// half a spacing from the cells' lattice (origin `origin`, spacing `dx`) so a straight coast
 /// through cell edges falls midway between nodes, that lie behind the coast
 /// ([`Basin::is_behind_wall`]) within `depth` of a coastal point; with the normal of that
 /// nearest coastal point. Positions are in lattice order (rows of y, then x), so the set does
 /// not depend on the coast's point order.
-fn boundary_lattice(
-    basin: &Basin,
-    origin: [f64; 2],
-    dx: f64,
-    b: f64,
-    depth: f64,
-) -> (Vec<f64>, Vec<f64>, Vec<[f64; 2]>, Vec<[f64; 2]>) {
+fn boundary_lattice(basin: &Basin, origin: [f64; 2], dx: f64, b: f64, depth: f64) -> Vec<Node> {
     let nc = basin.n_coast();
     if nc == 0 {
-        return (vec![], vec![], vec![], vec![]);
+        return vec![];
     }
     let coast: Vec<[f64; 2]> = basin
         .coast_x
@@ -550,7 +555,7 @@ fn boundary_lattice(
         i0..=i1
     };
     let rows: Vec<i64> = range(1).collect();
-    let nodes: Vec<Vec<([f64; 2], [f64; 2], [f64; 2])>> = rows
+    let nodes: Vec<Vec<Node>> = rows
         .par_iter()
         .map(|&j| {
             let yj = base[1] + j as f64 * b;
@@ -565,22 +570,16 @@ fn boundary_lattice(
                     // the image across the coast's tangent line through the nearest point
                     let depth = (basin.coast_x[k] - xi) * nk[0] + (basin.coast_y[k] - yj) * nk[1];
                     let m = [xi + 2.0 * depth * nk[0], yj + 2.0 * depth * nk[1]];
-                    Some(([xi, yj], nk, m))
+                    Some(Node {
+                        at: [xi, yj],
+                        normal: nk,
+                        mirror: m,
+                    })
                 })
                 .collect()
         })
         .collect();
-    let mut x = vec![];
-    let mut y = vec![];
-    let mut normal = vec![];
-    let mut mirror = vec![];
-    for (p, n, m) in nodes.into_iter().flatten() {
-        x.push(p[0]);
-        y.push(p[1]);
-        normal.push(n);
-        mirror.push(m);
-    }
-    (x, y, normal, mirror)
+    nodes.into_iter().flatten().collect()
 }
 
 #[cfg(test)]

@@ -183,7 +183,7 @@ impl RunSummary {
             melted: sim.melted.clone(),
             merges: sim.merges,
             volume_budget: sim.budget.clone(),
-            implicit: (sim.stats.outer_iterations > 0).then(|| ImplicitSummary {
+            implicit: (sim.stats.outer_iterations > 0).then_some(ImplicitSummary {
                 outer_iterations: sim.stats.outer_iterations,
                 linear_iterations: sim.stats.linear_iterations,
                 worst_residual: sim.stats.worst_residual,

@@ -1,7 +1,8 @@
 //! The consistent, dissipative SPH operator pair: corrected strain rates and the stress force
-//! that is their exact negative adjoint. It is the core of a future `sph.scheme = "consistent"`
-//! beside the paper's sums (§2.3 and the four-point stress scheme of §4.1); nothing in the model
-//! uses it yet.
+//! that is their exact negative adjoint, and the hourglass control of its zero-energy modes.
+//! It is the core of `sph.scheme = "consistent"` (docs/model.md §13; the cells and boundary
+//! particles are put together in `dynamics`), beside the paper's sums (§2.3 and the four-point
+//! stress scheme of §4.1).
 //!
 //! # The operator
 //!
@@ -53,15 +54,6 @@
 //! [`ConsistentOperator::evaluate`] (both in one pass) then run in parallel over particles, each
 //! summing over its own neighbour list in index order, so the results do not depend on the
 //! number of threads, bit for bit.
-//!
-//! # What remains for `sph.scheme = "consistent"`
-//!
-//! Wiring into the dynamics (strain rates, the rheology at each particle, f_k / (V_k ρ h_k) in
-//! the momentum balance, neighbour lists with a skin between rebuilds); the coastal points as
-//! fixed particles with their h and A; a continuity choice for h and A consistent with the same
-//! gradients; and a ridging test that the pack converges, thickens and stops without gaining
-//! energy.
-
 use kiddo::{ImmutableKdTree, SquaredEuclidean};
 use rayon::prelude::*;
 
