@@ -32,6 +32,8 @@ pub struct Consistent {
     normal: Vec<[f64; 2]>,
     /// Each boundary particle's mirror image across the coast, m.
     mirror: Vec<[f64; 2]>,
+    /// Whether each boundary particle lies off a corner (its image the point reflection).
+    corner: Vec<bool>,
     /// Volume (area) of a boundary particle, m².
     bvol: f64,
     tree: Option<ImmutableKdTree<f64, 2>>,
@@ -74,6 +76,7 @@ impl Consistent {
         let by: Vec<f64> = nodes.iter().map(|n| n.at[1]).collect();
         let normal = nodes.iter().map(|n| n.normal).collect();
         let mirror = nodes.iter().map(|n| n.mirror).collect();
+        let corner = nodes.iter().map(|n| n.corner).collect();
         let tree = (!bx.is_empty()).then(|| {
             let e: Vec<[f64; 2]> = bx.iter().zip(&by).map(|(&x, &y)| [x, y]).collect();
             ImmutableKdTree::new_from_slice(&e).expect("fewer than 2^32 points")
@@ -86,6 +89,7 @@ impl Consistent {
             by,
             normal,
             mirror,
+            corner,
             bvol: b * b,
             tree,
         }
@@ -151,6 +155,11 @@ impl Consistent {
             y.push(state[4 * i + 1]);
         }
         let mut tangent = Vec::with_capacity(nb);
+        let corner: Vec<bool> = frame
+            .active
+            .iter()
+            .map(|&k| self.corner[k as usize])
+            .collect();
         for &k in &frame.active {
             x.push(self.bx[k as usize]);
             y.push(self.by[k as usize]);
@@ -206,6 +215,7 @@ impl Consistent {
             a,
             weights,
             tangent,
+            corner,
         }
     }
 
@@ -277,6 +287,8 @@ pub struct Geometry {
     weights: Vec<Vec<(u32, f64)>>,
     /// Per boundary particle, the unit tangent of the coast.
     tangent: Vec<[f64; 2]>,
+    /// Per boundary particle, whether it lies off a corner.
+    corner: Vec<bool>,
 }
 
 impl Geometry {
@@ -322,7 +334,8 @@ impl Geometry {
         (uu, vv)
     }
 
-    /// Q_b x for boundary particle `q` (symmetric, see [`Geometry::velocities`]).
+    /// Q_b x for boundary particle `q` (symmetric, see [`Geometry::velocities`]); off a
+    /// corner Q_b = s_n I.
     fn wall_map(&self, q: usize, released: bool, x: [f64; 2]) -> [f64; 2] {
         let t = self.tangent[q];
         let nrm = [t[1], -t[0]];
@@ -331,6 +344,10 @@ impl Geometry {
             WallKind::FreeSlip => 1.0,
         };
         let sn = if released { 1.0 } else { -1.0 };
+        if self.corner[q] {
+            // the point reflection off a corner: both walls hold (or release) the ice
+            return [sn * x[0], sn * x[1]];
+        }
         let a = st * (x[0] * t[0] + x[1] * t[1]);
         let b = sn * (x[0] * nrm[0] + x[1] * nrm[1]);
         [a * t[0] + b * nrm[0], a * t[1] + b * nrm[1]]
@@ -511,12 +528,68 @@ fn strain_rate(e: &SymTensor) -> StrainRate {
     }
 }
 
-/// A boundary particle: its position, the ocean-pointing normal of its nearest coastal point
-/// and its mirror image across the coast, m.
+/// A boundary particle: its position, the ocean-pointing normal of the coast nearest it, its
+/// mirror image across the coast (m), and whether it lies off a corner of the coast (its
+/// nearest coast point a vertex for both segments there), where the image is the point
+/// reflection through the vertex.
 struct Node {
     at: [f64; 2],
     normal: [f64; 2],
     mirror: [f64; 2],
+    corner: bool,
+}
+
+/// The [`Node`] at `p`, whose nearest coastal point is `k` (`prev` the previous point along
+/// each coast line): the image across the nearer of the two coast segments at `k`, with that
+/// segment's normal, or through `k` itself off a corner.
+fn image(basin: &Basin, prev: &[u32], k: usize, p: [f64; 2]) -> Node {
+    let c = [basin.coast_x[k], basin.coast_y[k]];
+    let vertex_normal = basin.coast_normal[k];
+    let mut best: Option<(f64, [f64; 2])> = None; // (distance, segment normal)
+    for (a, b) in [(prev[k], k as u32), (k as u32, basin.coast_next[k])] {
+        if a == u32::MAX || b == u32::MAX {
+            continue;
+        }
+        let (a, b) = (a as usize, b as usize);
+        let (ax, ay) = (basin.coast_x[a], basin.coast_y[a]);
+        let (ex, ey) = (basin.coast_x[b] - ax, basin.coast_y[b] - ay);
+        let l2 = ex * ex + ey * ey;
+        if l2 == 0.0 {
+            continue;
+        }
+        let s = ((p[0] - ax) * ex + (p[1] - ay) * ey) / l2;
+        if !(0.0..=1.0).contains(&s) {
+            continue; // the node is beyond this segment's end
+        }
+        let (qx, qy) = (p[0] - (ax + s * ex), p[1] - (ay + s * ey));
+        let d = qx.hypot(qy);
+        let l = l2.sqrt();
+        let mut n = [-ey / l, ex / l];
+        if n[0] * vertex_normal[0] + n[1] * vertex_normal[1] < 0.0 {
+            n = [-n[0], -n[1]];
+        }
+        if best.is_none_or(|(bd, _)| d < bd) {
+            best = Some((d, n));
+        }
+    }
+    match best {
+        Some((_, n)) => {
+            // across the segment's line
+            let depth = (c[0] - p[0]) * n[0] + (c[1] - p[1]) * n[1];
+            Node {
+                at: p,
+                normal: n,
+                mirror: [p[0] + 2.0 * depth * n[0], p[1] + 2.0 * depth * n[1]],
+                corner: false,
+            }
+        }
+        None => Node {
+            at: p,
+            normal: vertex_normal,
+            mirror: [2.0 * c[0] - p[0], 2.0 * c[1] - p[1]],
+            corner: true,
+        },
+    }
 }
 
 /// The boundary particles of a basin: the nodes of the square lattice of spacing `b`, offset
@@ -537,6 +610,12 @@ fn boundary_lattice(basin: &Basin, origin: [f64; 2], dx: f64, b: f64, depth: f64
         .map(|(&x, &y)| [x, y])
         .collect();
     let nearest = NearestPoint::new(&basin.coast_x, &basin.coast_y);
+    let mut prev = vec![u32::MAX; nc];
+    for (i, &n) in basin.coast_next.iter().enumerate() {
+        if n != u32::MAX {
+            prev[n as usize] = i as u32;
+        }
+    }
     let (mut lo, mut hi) = ([f64::MAX; 2], [f64::MIN; 2]);
     for c in &coast {
         for d in 0..2 {
@@ -566,15 +645,7 @@ fn boundary_lattice(basin: &Basin, origin: [f64; 2], dx: f64, b: f64, depth: f64
                     if r2 > depth * depth || !basin.is_behind_wall(xi, yj) {
                         return None;
                     }
-                    let nk = basin.coast_normal[k];
-                    // the image across the coast's tangent line through the nearest point
-                    let depth = (basin.coast_x[k] - xi) * nk[0] + (basin.coast_y[k] - yj) * nk[1];
-                    let m = [xi + 2.0 * depth * nk[0], yj + 2.0 * depth * nk[1]];
-                    Some(Node {
-                        at: [xi, yj],
-                        normal: nk,
-                        mirror: m,
-                    })
+                    Some(image(basin, &prev, k, [xi, yj]))
                 })
                 .collect()
         })
