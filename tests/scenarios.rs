@@ -205,3 +205,28 @@ fn ridging_scenario_is_the_analytic_case() {
     // the wind blows onto the wall 100 km downwind of the ice
     assert!(d.xmax_m > s.upwind_edge_m + s.length_from_positions_m);
 }
+
+/// `scenarios/ridging-consistent.toml` is the same case under the consistent scheme: its
+/// resolved configuration differs from `ridging.toml`'s only in the scheme's keys.
+#[test]
+fn ridging_consistent_differs_only_in_the_scheme() {
+    let read = |f: &str| {
+        scenario::read(
+            &format!("{}/scenarios/{f}", env!("CARGO_MANIFEST_DIR")),
+            &[],
+        )
+        .unwrap()
+    };
+    let (paper, mut consistent) = (read("ridging.toml"), read("ridging-consistent.toml"));
+    assert_eq!(consistent.sph.scheme, sphice::config::Scheme::Consistent);
+    assert_eq!(
+        consistent.time.integrator,
+        sphice::config::IntegratorKind::Implicit
+    );
+    consistent.scenario = paper.scenario.clone();
+    consistent.sph = paper.sph.clone();
+    consistent.time = paper.time.clone();
+    // the coastal force's reach follows the scheme (a penetration force only)
+    consistent.physics.coast_force_rcut_m = paper.physics.coast_force_rcut_m;
+    assert_eq!(consistent, paper);
+}
