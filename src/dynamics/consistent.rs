@@ -658,15 +658,7 @@ mod tests {
     use super::*;
     use crate::config::{Config, Scheme};
 
-    /// Seeded numbers in [−1, 1) (SplitMix64).
-    fn rng(seed: &mut u64) -> f64 {
-        *seed = seed.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = *seed;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^= z >> 31;
-        (z >> 11) as f64 / (1u64 << 52) as f64 - 1.0
-    }
+    use crate::base::numeric::test_rng as rng;
 
     /// A closed 300 × 200 km box of 25-km cells, every cell moved by up to ±0.3Δx, under the
     /// consistent scheme with wall rule `wall`.

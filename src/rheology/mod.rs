@@ -198,15 +198,7 @@ pub fn new(kind: RheologyKind, vp: ViscousPlastic, lin: LinearViscous) -> Box<dy
 mod tests {
     use super::*;
 
-    /// Deterministic pseudo-random numbers in [−1, 1) (SplitMix64), so tests need no crate.
-    fn rng(seed: &mut u64) -> f64 {
-        *seed = seed.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = *seed;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^= z >> 31;
-        (z >> 11) as f64 / (1u64 << 52) as f64 - 1.0
-    }
+    use crate::base::numeric::test_rng as rng;
 
     /// The elliptical yield curve in stress invariants: ((σ_I + P/2)/(P/2))² + (σ_II/(P/2e))²,
     /// with σ_I = (σ1+σ2)/2 and σ_II = (σ1−σ2)/2 (principal stresses). 1 on the curve.
