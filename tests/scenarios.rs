@@ -121,6 +121,13 @@ fn results_do_not_depend_on_the_thread_count() {
         "time.tol_velocity_ms=0.01".to_string(),
     ];
     assert!(run(1, &ros2) == run(2, &ros2));
+    // the consistent scheme's implicit solve (ghost particles, hourglass control, BiCGSTAB)
+    let consistent = [
+        "sph.scheme=\"consistent\"".to_string(),
+        "time.integrator=\"implicit\"".to_string(),
+        "physics.pressure=\"replacement\"".to_string(),
+    ];
+    assert!(run(1, &consistent) == run(2, &consistent));
 }
 
 /// The Mehlmann et al. (2021) benchmark: the first 0.1 day (the stiff start from rest) runs with
