@@ -45,8 +45,7 @@ pub struct Frame {
     active: Vec<u32>,
 }
 
-/// The strain rates of the cells, the stress force on them and the stress power of one
-/// evaluation.
+/// The strain rates of the cells and the stress force on them of one evaluation.
 #[derive(Debug, Clone, Default)]
 pub struct Evaluated {
     /// ε̇ per cell, 1/s.
@@ -54,9 +53,6 @@ pub struct Evaluated {
     /// The stress force per cell, N (divide by the cell area for N/m²); empty when only the
     /// strain rates were asked for.
     pub force: Vec<[f64; 2]>,
-    /// Σ V σ:ε̇ over all particles, W (≥ 0 for a dissipative law): the rate of rheological
-    /// dissipation; 0 when only the strain rates were asked for.
-    pub dissipation_w: f64,
 }
 
 impl Consistent {
@@ -249,22 +245,13 @@ impl Consistent {
             };
         }
         let stress = g.stresses(rheology, &strain);
-        let mut force = g.cell_forces(&stress, &released);
-        let mut dissipation_w = g.dissipation(&stress, &strain);
-        if self.hourglass > 0.0 {
-            let eta: Vec<f64> = g.viscosities(rheology, &strain)[..n]
-                .iter()
-                .map(|v| v.eta)
-                .collect();
-            let (fh, phi) = g.hourglass_forces(&u, &v, &released, &eta, self.hourglass);
-            for (f, h) in force.iter_mut().zip(fh) {
-                f[0] += h[0];
-                f[1] += h[1];
-            }
-            dissipation_w += 2.0 * phi;
-        }
+        let visc = if self.hourglass > 0.0 {
+            g.viscosities(rheology, &strain)
+        } else {
+            vec![]
+        };
+        let force = g.stress_forces(&stress, &u, &v, &released, &visc, self.hourglass);
         Evaluated {
-            dissipation_w,
             force,
             strain: strain[..n].to_vec(),
         }
@@ -419,35 +406,62 @@ impl Geometry {
         self.gather(self.op.forces(stress), released)
     }
 
+    /// The force on each cell of the stresses `stress` (see [`Geometry::cell_forces`]) and of
+    /// the hourglass control with coefficient `c` and the cells' shear viscosities in `visc`
+    /// (unread when `c` = 0), for the cells' velocities (`u`, `v`), N.
+    pub fn stress_forces(
+        &self,
+        stress: &[SymTensor],
+        u: &[f64],
+        v: &[f64],
+        released: &[bool],
+        visc: &[Viscosities],
+        c: f64,
+    ) -> Vec<[f64; 2]> {
+        let mut f = self.cell_forces(stress, released);
+        if c > 0.0 {
+            let (fh, _) = self.hourglass_forces(u, v, released, visc, c);
+            for (f, h) in f.iter_mut().zip(fh) {
+                f[0] += h[0];
+                f[1] += h[1];
+            }
+        }
+        f
+    }
+
     /// The hourglass control's force on each cell, N, and its dissipation Φ, W
     /// ([`ConsistentOperator::hourglass`] over the cells' pairs, with the boundary particles'
-    /// ghost velocities in the gradients): for the cells' velocities (`u`, `v`), shear
-    /// viscosities `eta` (kg/s, per cell) and coefficient `c`.
+    /// ghost velocities in the gradients): for the cells' velocities (`u`, `v`), the cells'
+    /// shear viscosities η in `visc` and coefficient `c`.
     pub fn hourglass_forces(
         &self,
         u: &[f64],
         v: &[f64],
         released: &[bool],
-        eta: &[f64],
+        visc: &[Viscosities],
         c: f64,
     ) -> (Vec<[f64; 2]>, f64) {
         if c == 0.0 {
             return (vec![[0.0; 2]; self.n], 0.0);
         }
         let (uu, vv) = self.velocities(u, v, released);
-        let mut e = eta.to_vec();
-        e.resize(uu.len(), 0.0);
-        let (f, phi) = self.op.hourglass(&uu, &vv, &e, c, self.n);
+        let (f, phi) = self.op.hourglass(&uu, &vv, &self.shear(visc), c, self.n);
         (self.gather(f, released), phi)
     }
 
-    /// 2 Σ_j κ_kj per cell (kg/s), the hourglass control's own-velocity coupling.
-    pub fn hourglass_diagonal(&self, eta: &[f64], c: f64) -> Vec<f64> {
-        let mut e = eta.to_vec();
-        e.resize(self.vol.len(), 0.0);
-        let mut d = self.op.hourglass_diagonal(&e, c, self.n);
+    /// 2 Σ_j κ_kj per cell (kg/s), the hourglass control's own-velocity coupling, for the
+    /// cells' shear viscosities in `visc`.
+    pub fn hourglass_diagonal(&self, visc: &[Viscosities], c: f64) -> Vec<f64> {
+        let mut d = self.op.hourglass_diagonal(&self.shear(visc), c, self.n);
         d.truncate(self.n);
         d
+    }
+
+    /// η of the cells in `visc`, and zero at the boundary particles.
+    fn shear(&self, visc: &[Viscosities]) -> Vec<f64> {
+        let mut e: Vec<f64> = visc[..self.n].iter().map(|v| v.eta).collect();
+        e.resize(self.vol.len(), 0.0);
+        e
     }
 
     /// The forces on the cells of forces `f` on all particles: the boundary particles' carried

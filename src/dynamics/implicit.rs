@@ -6,15 +6,13 @@
 //! as the preconditioner. The cells then move with the converged velocity, and h, A and areas
 //! follow from the divergence of the same operator ([`CellSystem`]'s `accepted`).
 
-use serde::{Deserialize, Serialize};
-
-use super::{CellSystem, EnergyBudget, Geometry, MomentumParams, air_stress, water_stress};
+use super::{CellSystem, EnergyBudget, Geometry, drag_matrix, water_stress};
 use crate::integrate::{ImplicitFailure, ImplicitReport};
 use crate::rheology::Viscosities;
-use crate::sph::SymTensor;
+use crate::sph::{SymTensor, isotropic_viscous};
 
 /// The implicit solve's settings (the `[time]` keys `picard_*` and `krylov_*`).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ImplicitSettings {
     /// Most outer (Picard) iterations of a step before it is retried at half the size.
     pub picard_max: usize,
@@ -27,27 +25,15 @@ pub struct ImplicitSettings {
     pub krylov_max: usize,
 }
 
-impl Default for ImplicitSettings {
-    fn default() -> Self {
-        Self {
-            picard_max: 100,
-            picard_tol: 1e-3,
-            krylov_tol: 1e-2,
-            krylov_max: 1000,
-        }
-    }
-}
-
 /// The per-cell constants of one step.
 struct CellConst {
     /// ρ h, kg/m², and ρ h/Δt.
     m: f64,
     m_dt: f64,
-    /// Air stress, coastal force and the nudge's pull toward its target, N/m².
-    push: [f64; 2],
-    /// The air stress and the coastal force alone, N/m².
+    /// The air stress, the coastal force and the nudge's pull m·rate·target, N/m².
     air: [f64; 2],
     coast: [f64; 2],
+    pull: [f64; 2],
     /// Nudging rate × m, kg/m²/s.
     nudge: f64,
     /// The ocean's velocity, m/s.
@@ -58,13 +44,23 @@ struct CellConst {
     u0: [f64; 2],
 }
 
+impl CellConst {
+    /// The forces that do not depend on the velocity: air stress, coastal force and the
+    /// nudge's pull, N/m².
+    fn push(&self) -> [f64; 2] {
+        [
+            self.air[0] + self.coast[0] + self.pull[0],
+            self.air[1] + self.coast[1] + self.pull[1],
+        ]
+    }
+}
+
 /// The linearisation at one iterate.
 struct Linear<'a> {
     g: &'a Geometry,
     cells: &'a [CellConst],
-    visc: Vec<(f64, f64)>,
-    /// The cells' shear viscosities for the hourglass control, and its coefficient.
-    eta: Vec<f64>,
+    /// The law linearised at the iterate, per particle, and the hourglass coefficient.
+    vs: Vec<Viscosities>,
     hourglass: f64,
     /// −∂τ_w/∂u at the iterate per cell, kg/m²/s: the water drag's Newton linearisation.
     drag: Vec<[[f64; 2]; 2]>,
@@ -79,23 +75,16 @@ struct Linear<'a> {
 impl Linear<'_> {
     /// A w: the linearised momentum operator, N/m² per cell.
     fn apply(&self, w: &[[f64; 2]]) -> Vec<[f64; 2]> {
-        let (u, v): (Vec<f64>, Vec<f64>) = w.iter().map(|w| (w[0], w[1])).unzip();
+        let (u, v) = components(w);
         let strain = self.g.strain_rates_with(&u, &v, &self.released);
         let stress: Vec<SymTensor> = strain
             .iter()
-            .zip(&self.visc)
-            .map(|(e, &(z, eta))| viscous(e, z, eta))
+            .zip(&self.vs)
+            .map(|(e, v)| isotropic_viscous(*e, v.zeta, v.eta))
             .collect();
-        let mut f = self.g.cell_forces(&stress, &self.released);
-        if self.hourglass > 0.0 {
-            let (fh, _) =
-                self.g
-                    .hourglass_forces(&u, &v, &self.released, &self.eta, self.hourglass);
-            for (f, h) in f.iter_mut().zip(fh) {
-                f[0] += h[0];
-                f[1] += h[1];
-            }
-        }
+        let f = self
+            .g
+            .stress_forces(&stress, &u, &v, &self.released, &self.vs, self.hourglass);
         let vol = self.g.cell_volumes();
         w.iter()
             .enumerate()
@@ -127,39 +116,8 @@ impl Linear<'_> {
     }
 }
 
-/// −∂τ_w/∂u of the water stress τ_w = k |Δ| R(β) Δ, Δ = U_w − u: k R(β) (|Δ| I + Δ Δᵀ/|Δ|)
-/// (zero at Δ = 0), kg/m²/s.
-fn water_drag_jacobian(p: &MomentumParams, uw: [f64; 2], u: [f64; 2]) -> [[f64; 2]; 2] {
-    let d = [uw[0] - u[0], uw[1] - u[1]];
-    let s = (d[0] * d[0] + d[1] * d[1]).sqrt();
-    if s == 0.0 {
-        return [[0.0; 2]; 2];
-    }
-    let m = [
-        [s + d[0] * d[0] / s, d[0] * d[1] / s],
-        [d[0] * d[1] / s, s + d[1] * d[1] / s],
-    ];
-    let (c, sn) = p.water_turn;
-    let k = p.water_drag;
-    [
-        [
-            k * (c * m[0][0] - sn * m[1][0]),
-            k * (c * m[0][1] - sn * m[1][1]),
-        ],
-        [
-            k * (sn * m[0][0] + c * m[1][0]),
-            k * (sn * m[0][1] + c * m[1][1]),
-        ],
-    ]
-}
-
-fn viscous(e: &SymTensor, zeta: f64, eta: f64) -> SymTensor {
-    let tr = e.xx + e.yy;
-    SymTensor {
-        xx: 2.0 * eta * e.xx + (zeta - eta) * tr,
-        yy: 2.0 * eta * e.yy + (zeta - eta) * tr,
-        xy: 2.0 * eta * e.xy,
-    }
+fn components(w: &[[f64; 2]]) -> (Vec<f64>, Vec<f64>) {
+    w.iter().map(|w| (w[0], w[1])).unzip()
 }
 
 fn dot(a: &[[f64; 2]], b: &[[f64; 2]]) -> f64 {
@@ -234,34 +192,29 @@ fn bicgstab(lin: &Linear, x: &mut Vec<[f64; 2]>, tol: f64, max: usize) -> (u64, 
 }
 
 impl CellSystem<'_> {
-    /// The energy budget of a converged step to the cells' velocities `u`.
+    /// The energy budget of a converged step to the cells' velocities `u`, with the wall's
+    /// contact `released` of the step.
     fn step_energy(
         &self,
         g: &Geometry,
         cells: &[CellConst],
         u: &[[f64; 2]],
+        released: &[bool],
         dt: f64,
     ) -> EnergyBudget {
         let d = self.dynamics;
         let p = &d.params;
-        let (uu, vv): (Vec<f64>, Vec<f64>) = u.iter().map(|w| (w[0], w[1])).unzip();
-        let released = {
-            let (u0, v0): (Vec<f64>, Vec<f64>) = cells.iter().map(|c| (c.u0[0], c.u0[1])).unzip();
-            g.released(&u0, &v0)
-        };
+        let (uu, vv) = components(u);
         let mut e = EnergyBudget::default();
         let rheology = d.rheology.as_ref();
         if rheology.has_stress() {
-            let strain = g.strain_rates_with(&uu, &vv, &released);
+            let strain = g.strain_rates_with(&uu, &vv, released);
             let stress = g.stresses(rheology, &strain);
             e.rheology_dissipation_j = g.dissipation(&stress, &strain) * dt;
             let hg = d.consistent.as_ref().map_or(0.0, |c| c.hourglass());
             if hg > 0.0 {
-                let eta: Vec<f64> = g.viscosities(rheology, &strain)[..u.len()]
-                    .iter()
-                    .map(|v| v.eta)
-                    .collect();
-                let (_, phi) = g.hourglass_forces(&uu, &vv, &released, &eta, hg);
+                let visc = g.viscosities(rheology, &strain);
+                let (_, phi) = g.hourglass_forces(&uu, &vv, released, &visc, hg);
                 e.rheology_dissipation_j += 2.0 * phi * dt;
             }
         }
@@ -269,16 +222,9 @@ impl CellSystem<'_> {
         for (i, k) in cells.iter().enumerate() {
             let (ui, v) = (u[i], vol[i] * dt);
             let dot = |f: [f64; 2]| v * (f[0] * ui[0] + f[1] * ui[1]);
-            let nudge_target = [
-                k.push[0] - k.air[0] - k.coast[0],
-                k.push[1] - k.air[1] - k.coast[1],
-            ];
             e.wind_j += dot(k.air);
             e.coast_j += dot(k.coast);
-            e.nudging_j += dot([
-                nudge_target[0] - k.nudge * ui[0],
-                nudge_target[1] - k.nudge * ui[1],
-            ]);
+            e.nudging_j += dot([k.pull[0] - k.nudge * ui[0], k.pull[1] - k.nudge * ui[1]]);
             e.water_drag_j += dot(water_stress(p, k.uw, ui));
             let mass = k.m * vol[i];
             let du = [ui[0] - k.u0[0], ui[1] - k.u0[1]];
@@ -311,12 +257,7 @@ impl CellSystem<'_> {
             .map(|i| {
                 let s = &y[4 * i..4 * i + 4];
                 let m = p.rho_ice * self.cells.h[i].max(p.h_min);
-                let air = air_stress(p, d.wind.at(t1, s[0], s[1]));
-                let coast = if self.near_coast(i, y) {
-                    d.coast_force(s[0], s[1])
-                } else {
-                    [0.0; 2]
-                };
+                let tm = d.forcing_terms(t1, [s[0], s[1]], [s[2], s[3]], self.near_coast(i, y));
                 let (nudge, target) = match self.nudge.get(i) {
                     Some(nu) => (m * nu.rate, nu.target),
                     None => (0.0, [0.0; 2]),
@@ -324,22 +265,22 @@ impl CellSystem<'_> {
                 CellConst {
                     m,
                     m_dt: m / dt,
-                    push: [
-                        air[0] + coast[0] + nudge * target[0],
-                        air[1] + coast[1] + nudge * target[1],
-                    ],
-                    air,
-                    coast,
+                    air: tm.air,
+                    coast: tm.coast,
+                    pull: [nudge * target[0], nudge * target[1]],
                     nudge,
                     uw: d.ocean.at(t1, s[0], s[1]),
-                    f: d.f_at(s[0], s[1]),
+                    f: tm.f,
                     u0: [s[2], s[3]],
                 }
             })
             .collect();
         let wind_rms = (cells
             .iter()
-            .map(|c| c.push[0] * c.push[0] + c.push[1] * c.push[1])
+            .map(|c| {
+                let f = c.push();
+                f[0] * f[0] + f[1] * f[1]
+            })
             .sum::<f64>()
             / n.max(1) as f64)
             .sqrt();
@@ -348,14 +289,14 @@ impl CellSystem<'_> {
         // the wall's contact (held or released) is decided at the step's start: switching it
         // between iterates would keep the iteration from converging
         let released = {
-            let (u0, v0): (Vec<f64>, Vec<f64>) = u.iter().map(|w| (w[0], w[1])).unzip();
+            let (u0, v0) = components(&u);
             g.released(&u0, &v0)
         };
         let mut report = ImplicitReport::default();
         let rheology = d.rheology.as_ref();
         loop {
             // linearise at u
-            let (uu, vv): (Vec<f64>, Vec<f64>) = u.iter().map(|w| (w[0], w[1])).unzip();
+            let (uu, vv) = components(&u);
             let strain = g.strain_rates_with(&uu, &vv, &released);
             let vs: Vec<Viscosities> = if rheology.has_stress() {
                 g.viscosities(rheology, &strain)
@@ -373,9 +314,8 @@ impl CellSystem<'_> {
             let fp = g.cell_forces(&pressure, &released);
             let visc: Vec<(f64, f64)> = vs.iter().map(|v| (v.zeta, v.eta)).collect();
             let diag = g.operator().viscous_diagonal(&visc);
-            let eta: Vec<f64> = vs[..n].iter().map(|v| v.eta).collect();
             let hg = scheme.hourglass();
-            let hdiag = g.hourglass_diagonal(&eta, hg);
+            let hdiag = g.hourglass_diagonal(&vs, hg);
             let vol = g.cell_volumes();
             let mut drag = Vec::with_capacity(n);
             let mut b = Vec::with_capacity(n);
@@ -384,15 +324,16 @@ impl CellSystem<'_> {
                 let k = &cells[i];
                 // τ_w(u) ≈ τ_w(uᵏ) − J (u − uᵏ), J = −∂τ_w/∂u
                 let tw = water_stress(p, k.uw, u[i]);
-                let j = water_drag_jacobian(p, k.uw, u[i]);
+                let j = drag_matrix(p, k.uw, u[i], p.water_drag);
                 let ju = [
                     j[0][0] * u[i][0] + j[0][1] * u[i][1],
                     j[1][0] * u[i][0] + j[1][1] * u[i][1],
                 ];
                 drag.push(j);
+                let push = k.push();
                 b.push([
-                    k.m_dt * k.u0[0] + k.push[0] + tw[0] + ju[0] + fp[i][0] / vol[i],
-                    k.m_dt * k.u0[1] + k.push[1] + tw[1] + ju[1] + fp[i][1] / vol[i],
+                    k.m_dt * k.u0[0] + push[0] + tw[0] + ju[0] + fp[i][0] / vol[i],
+                    k.m_dt * k.u0[1] + push[1] + tw[1] + ju[1] + fp[i][1] / vol[i],
                 ]);
                 let dg = k.m_dt + k.nudge + hdiag[i] / vol[i];
                 let blk = [
@@ -414,8 +355,7 @@ impl CellSystem<'_> {
             let lin = Linear {
                 g: &g,
                 cells: &cells,
-                visc,
-                eta,
+                vs,
                 hourglass: hg,
                 drag,
                 released: released.clone(),
@@ -460,27 +400,12 @@ impl CellSystem<'_> {
                 });
             }
             let tol = settings.krylov_tol * r * reference;
-            let mut next = u.clone();
-            let (its, apps) = bicgstab(&lin, &mut next, tol, settings.krylov_max);
-            let w = std::env::var("SPHICE_RELAX")
-                .ok()
-                .and_then(|s| s.parse::<f64>().ok())
-                .unwrap_or(1.0);
-            for (a, b) in u.iter_mut().zip(&next) {
-                a[0] += w * (b[0] - a[0]);
-                a[1] += w * (b[1] - a[1]);
-            }
-            if std::env::var_os("SPHICE_DEBUG_IMPLICIT").is_some() {
-                eprintln!(
-                    "t {t:.0} dt {dt:.0} outer {} residual {r:.3e} linear {its}",
-                    report.outer
-                );
-            }
+            let (its, apps) = bicgstab(&lin, &mut u, tol, settings.krylov_max);
             report.outer += 1;
             report.linear += its;
             report.applications += apps;
         }
-        let e = self.step_energy(&g, &cells, &u, dt);
+        let e = self.step_energy(&g, &cells, &u, &released, dt);
         self.energy.get_or_insert_with(Default::default).add(&e);
         for i in 0..n {
             let drift = self.nudge.get(i).map_or([0.0; 2], |nu| nu.drift);

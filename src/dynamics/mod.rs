@@ -80,6 +80,11 @@ pub struct MomentumParams {
 }
 
 impl MomentumParams {
+    /// The coastal force's magnitude F (L_coast/r)² less the floor at R_cut, N/m².
+    fn coast_magnitude(&self, r: f64) -> f64 {
+        self.coast_force * (self.coast_length / r).powi(2) - self.coast_floor
+    }
+
     /// From a resolved configuration.
     pub fn from_config(cfg: &Config) -> Self {
         let p = &cfg.physics;
@@ -543,7 +548,7 @@ impl Dynamics {
             if r > p.coast_rcut {
                 return [0.0, 0.0];
             }
-            let full = p.coast_force * (p.coast_length / p.coast_rmin).powi(2) - p.coast_floor;
+            let full = p.coast_magnitude(p.coast_rmin);
             if r < 1e-9 {
                 return [full * normal[0], full * normal[1]];
             }
@@ -556,11 +561,10 @@ impl Dynamics {
                 );
                 let dl = dx.hypot(dy).max(1e-12);
                 let r_eff = (r - depth).max(p.coast_rmin);
-                let mag = p.coast_force * (p.coast_length / r_eff).powi(2) - p.coast_floor;
+                let mag = p.coast_magnitude(r_eff);
                 return [mag * dx / dl, mag * dy / dl];
             }
-            let mag =
-                p.coast_force * (p.coast_length / r.max(p.coast_rmin)).powi(2) - p.coast_floor;
+            let mag = p.coast_magnitude(r.max(p.coast_rmin));
             return [mag * nx / r, mag * ny / r];
         }
         if r > p.coast_rcut || r == 0.0 {
@@ -574,10 +578,10 @@ impl Dynamics {
             && r < 2.0 * p.coast_spacing
             && self.basin.is_behind_wall(x, y)
         {
-            let mag = p.coast_force * (p.coast_length / p.coast_rmin).powi(2) - p.coast_floor;
+            let mag = p.coast_magnitude(p.coast_rmin);
             return [mag * normal[0], mag * normal[1]];
         }
-        let mag = p.coast_force * (p.coast_length / r.max(p.coast_rmin)).powi(2) - p.coast_floor;
+        let mag = p.coast_magnitude(r.max(p.coast_rmin));
         [mag * nx / r, mag * ny / r]
     }
 
@@ -604,10 +608,7 @@ impl Dynamics {
     ) -> (Terms, Option<[StressPointSums; 4]>) {
         let p = &self.params;
         let (xi, yi, ui, vi) = (pts.x[i], pts.y[i], pts.u[i], pts.v[i]);
-        let mut out = Terms {
-            f: self.f_at(xi, yi),
-            ..Default::default()
-        };
+        let mut out = self.forcing_terms(t, [xi, yi], [ui, vi], near_coast);
         let (mut fused, mut sums) = (None, None);
         if self.rheology.has_stress() {
             let (sm, adv) = self.stress_sums(xi, yi, nb, pts);
@@ -635,11 +636,6 @@ impl Dynamics {
                 [su / sw, sv / sw]
             }
         };
-        out.air = air_stress(p, self.wind.at(t, xi, yi));
-        out.water = water_stress(p, self.ocean.at(t, xi, yi), [ui, vi]);
-        if near_coast {
-            out.coast = self.coast_force(xi, yi);
-        }
         (out, sums)
     }
 
@@ -842,20 +838,12 @@ impl Dynamics {
 }
 
 impl Dynamics {
-    /// The momentum terms of a cell at (`x`, `y`) with velocity `u` under the consistent
-    /// scheme, whose stress divergence `stress_div` (N/m²) comes from [`Consistent::evaluate`]:
-    /// the cell moves with its own velocity; the coastal force only where `near_coast`.
-    pub fn consistent_terms(
-        &self,
-        t: f64,
-        [x, y]: [f64; 2],
-        u: [f64; 2],
-        stress_div: [f64; 2],
-        near_coast: bool,
-    ) -> Terms {
+    /// The terms of a cell at (`x`, `y`) with velocity `u` at time `t` that do not come from
+    /// the internal stress: air and water stress, the coastal force (only where `near_coast`)
+    /// and f; the stress divergence and the advecting velocity are left at zero.
+    pub fn forcing_terms(&self, t: f64, [x, y]: [f64; 2], u: [f64; 2], near_coast: bool) -> Terms {
         let p = &self.params;
         Terms {
-            stress_div,
             air: air_stress(p, self.wind.at(t, x, y)),
             water: water_stress(p, self.ocean.at(t, x, y), u),
             coast: if near_coast {
@@ -863,8 +851,8 @@ impl Dynamics {
             } else {
                 [0.0; 2]
             },
-            advect: u,
             f: self.f_at(x, y),
+            ..Default::default()
         }
     }
 
@@ -898,8 +886,12 @@ impl Dynamics {
     ) -> [f64; 4] {
         let a = cells.area[i];
         let u = [s[2], s[3]];
-        let tm =
-            self.consistent_terms(t, [s[0], s[1]], u, [force[0] / a, force[1] / a], near_coast);
+        // the cells move with their own velocity
+        let tm = Terms {
+            stress_div: [force[0] / a, force[1] / a],
+            advect: u,
+            ..self.forcing_terms(t, [s[0], s[1]], u, near_coast)
+        };
         self.derivative_from_terms(&tm, u, cells.h[i])
     }
 
@@ -946,30 +938,34 @@ impl Dynamics {
     ) -> [[f64; 2]; 2] {
         let p = &self.params;
         let m = p.rho_ice * h.max(p.h_min);
-        let uw = self.ocean.at(t, x, y);
-        let d = [uw[0] - u[0], uw[1] - u[1]];
-        let s = (d[0] * d[0] + d[1] * d[1]).sqrt();
-        let mm = if s > 0.0 {
-            [
-                [s + d[0] * d[0] / s, d[0] * d[1] / s],
-                [d[0] * d[1] / s, s + d[1] * d[1] / s],
-            ]
-        } else {
-            [[0.0; 2]; 2]
-        };
-        let (c, sn) = p.water_turn;
-        let k = -p.water_drag / m;
-        [
-            [
-                k * (c * mm[0][0] - sn * mm[1][0]),
-                k * (c * mm[0][1] - sn * mm[1][1]),
-            ],
-            [
-                k * (sn * mm[0][0] + c * mm[1][0]),
-                k * (sn * mm[0][1] + c * mm[1][1]),
-            ],
-        ]
+        drag_matrix(p, self.ocean.at(t, x, y), u, -p.water_drag / m)
     }
+}
+
+/// k R(β) (|Δ| I + Δ Δᵀ/|Δ|) with Δ = U_w − u (zero at Δ = 0): −∂τ_w/∂u of the water stress
+/// τ_w = ρ_w C_w |Δ| R(β) Δ for k = ρ_w C_w, and its acceleration's ∂/∂u for k = −ρ_w C_w/m.
+fn drag_matrix(p: &MomentumParams, uw: [f64; 2], u: [f64; 2], k: f64) -> [[f64; 2]; 2] {
+    let d = [uw[0] - u[0], uw[1] - u[1]];
+    let s = (d[0] * d[0] + d[1] * d[1]).sqrt();
+    let mm = if s > 0.0 {
+        [
+            [s + d[0] * d[0] / s, d[0] * d[1] / s],
+            [d[0] * d[1] / s, s + d[1] * d[1] / s],
+        ]
+    } else {
+        [[0.0; 2]; 2]
+    };
+    let (c, sn) = p.water_turn;
+    [
+        [
+            k * (c * mm[0][0] - sn * mm[1][0]),
+            k * (c * mm[0][1] - sn * mm[1][1]),
+        ],
+        [
+            k * (sn * mm[0][0] + c * mm[1][0]),
+            k * (sn * mm[0][1] + c * mm[1][1]),
+        ],
+    ]
 }
 
 /// The offsets q − r_i of the stress points E, W, N, S at distance `d`, in the order of

@@ -92,6 +92,38 @@ impl SymTensor {
     }
 }
 
+/// A per-particle tensor the force sums apply to a vector: a symmetric [`SymTensor`] or a
+/// general (xx, xy, yx, yy).
+trait Tensor: Sync {
+    fn apply(&self, g: [f64; 2]) -> [f64; 2];
+}
+
+impl Tensor for SymTensor {
+    #[inline]
+    fn apply(&self, g: [f64; 2]) -> [f64; 2] {
+        self.dot(g)
+    }
+}
+
+impl Tensor for [f64; 4] {
+    #[inline]
+    fn apply(&self, g: [f64; 2]) -> [f64; 2] {
+        [
+            self[0] * g[0] + self[1] * g[1],
+            self[2] * g[0] + self[3] * g[1],
+        ]
+    }
+}
+
+/// The symmetric part of a full gradient (∂u/∂x, ∂u/∂y, ∂v/∂x, ∂v/∂y): the strain rate.
+fn sym(g: [f64; 4]) -> SymTensor {
+    SymTensor {
+        xx: g[0],
+        yy: g[3],
+        xy: 0.5 * (g[1] + g[2]),
+    }
+}
+
 /// Strain rates and forces of one [`ConsistentOperator::evaluate`].
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Evaluation {
@@ -221,7 +253,7 @@ impl ConsistentOperator {
         self.check_len(v.len());
         (0..self.len())
             .into_par_iter()
-            .map(|i| self.pair_sums(i, Some((u, v)), None).0)
+            .map(|i| sym(self.pair_sums::<SymTensor>(i, Some((u, v)), None).0))
             .collect()
     }
 
@@ -242,7 +274,10 @@ impl ConsistentOperator {
         self.check_len(stress.len());
         let (strain, force) = (0..self.len())
             .into_par_iter()
-            .map(|i| self.pair_sums(i, Some((u, v)), Some(stress)))
+            .map(|i| {
+                let (g, f) = self.pair_sums(i, Some((u, v)), Some(stress));
+                (sym(g), f)
+            })
             .unzip();
         Evaluation { strain, force }
     }
@@ -288,20 +323,7 @@ impl ConsistentOperator {
         self.check_len(v.len());
         (0..self.len())
             .into_par_iter()
-            .map(|i| {
-                let li = self.corr[i];
-                let mut g = [0.0; 4];
-                for p in self.start[i]..self.start[i + 1] {
-                    let j = self.nbr[p] as usize;
-                    let gij = li.dot(self.dw[p]);
-                    let (du, dv) = (self.vol[j] * (u[j] - u[i]), self.vol[j] * (v[j] - v[i]));
-                    g[0] += du * gij[0];
-                    g[1] += du * gij[1];
-                    g[2] += dv * gij[0];
-                    g[3] += dv * gij[1];
-                }
-                g
-            })
+            .map(|i| self.pair_sums::<SymTensor>(i, Some((u, v)), None).0)
             .collect()
     }
 
@@ -407,23 +429,9 @@ impl ConsistentOperator {
     /// Σ_i V_i σ_i : G_i in the velocities.
     pub fn forces_general(&self, stress: &[[f64; 4]]) -> Vec<[f64; 2]> {
         self.check_len(stress.len());
-        let mul =
-            |s: &[f64; 4], g: [f64; 2]| [s[0] * g[0] + s[1] * g[1], s[2] * g[0] + s[3] * g[1]];
         (0..self.len())
             .into_par_iter()
-            .map(|i| {
-                let li = self.corr[i];
-                let mut f = [0.0; 2];
-                for p in self.start[i]..self.start[i + 1] {
-                    let j = self.nbr[p] as usize;
-                    let dw = self.dw[p];
-                    let a = mul(&stress[i], li.dot(dw));
-                    let b = mul(&stress[j], self.corr[j].dot(dw));
-                    f[0] += self.vol[j] * (a[0] + b[0]);
-                    f[1] += self.vol[j] * (a[1] + b[1]);
-                }
-                [self.vol[i] * f[0], self.vol[i] * f[1]]
-            })
+            .map(|i| self.pair_sums(i, None, Some(stress)).1)
             .collect()
     }
 
@@ -435,14 +443,15 @@ impl ConsistentOperator {
         );
     }
 
-    /// ε̇_i (if velocities are given) and f_i (if stresses are), over i's pairs in order.
+    /// The full velocity gradient G_i (if velocities are given) and f_i (if stresses are),
+    /// over i's pairs in order.
     #[inline]
-    fn pair_sums(
+    fn pair_sums<T: Tensor>(
         &self,
         i: usize,
         vel: Option<(&[f64], &[f64])>,
-        stress: Option<&[SymTensor]>,
-    ) -> (SymTensor, [f64; 2]) {
+        stress: Option<&[T]>,
+    ) -> ([f64; 4], [f64; 2]) {
         let li = self.corr[i];
         let mut grad = [0.0; 4]; // G_xx, G_xy, G_yx, G_yy
         let mut f = [0.0; 2];
@@ -460,21 +469,25 @@ impl ConsistentOperator {
             }
             if let Some(s) = stress {
                 // σ_i L_i ∇W_ij + σ_j L_j ∇W_ij = σ_i g_ij − σ_j g_ji
-                let a = s[i].dot(gij);
-                let b = s[j].dot(self.corr[j].dot(dw));
+                let a = s[i].apply(gij);
+                let b = s[j].apply(self.corr[j].dot(dw));
                 f[0] += vj * (a[0] + b[0]);
                 f[1] += vj * (a[1] + b[1]);
             }
         }
         let vi = self.vol[i];
-        (
-            SymTensor {
-                xx: grad[0],
-                yy: grad[3],
-                xy: 0.5 * (grad[1] + grad[2]),
-            },
-            [vi * f[0], vi * f[1]],
-        )
+        (grad, [vi * f[0], vi * f[1]])
+    }
+}
+
+/// The isotropic linear viscous stress σ = 2η ε̇ + (ζ − η) tr(ε̇) I of strain rate `e`, bulk
+/// viscosity `zeta` and shear viscosity `eta`.
+pub fn isotropic_viscous(e: SymTensor, zeta: f64, eta: f64) -> SymTensor {
+    let tr = e.xx + e.yy;
+    SymTensor {
+        xx: 2.0 * eta * e.xx + (zeta - eta) * tr,
+        yy: 2.0 * eta * e.yy + (zeta - eta) * tr,
+        xy: 2.0 * eta * e.xy,
     }
 }
 
@@ -482,14 +495,7 @@ impl ConsistentOperator {
 /// E_y = sym(e_y ⊗ c) are the strain rates of unit velocities through coefficient `c`, and C
 /// the isotropic law (ζ, η).
 fn add_block(d: &mut SymTensor, vol: f64, (zeta, eta): (f64, f64), c: [f64; 2]) {
-    let law = |e: SymTensor| {
-        let tr = e.xx + e.yy;
-        SymTensor {
-            xx: 2.0 * eta * e.xx + (zeta - eta) * tr,
-            yy: 2.0 * eta * e.yy + (zeta - eta) * tr,
-            xy: 2.0 * eta * e.xy,
-        }
-    };
+    let law = |e: SymTensor| isotropic_viscous(e, zeta, eta);
     let ex = SymTensor {
         xx: c[0],
         yy: 0.0,
@@ -947,14 +953,7 @@ mod tests {
                 (z, z / rng.range(1.0, 4.0))
             })
             .collect();
-        let law = |e: &SymTensor, (z, eta): (f64, f64)| {
-            let tr = e.xx + e.yy;
-            SymTensor {
-                xx: 2.0 * eta * e.xx + (z - eta) * tr,
-                yy: 2.0 * eta * e.yy + (z - eta) * tr,
-                xy: 2.0 * eta * e.xy,
-            }
-        };
+        let law = |e: &SymTensor, (z, eta): (f64, f64)| isotropic_viscous(*e, z, eta);
         let diag = op.viscous_diagonal(&visc);
         let mut largest: f64 = 0.0;
         for k in 0..n {

@@ -13,7 +13,9 @@ pub mod consistent;
 mod options;
 pub mod wendland;
 
-pub use consistent::{ConsistentOperator, Evaluation, MIN_EIGENVALUE, SymTensor};
+pub use consistent::{
+    ConsistentOperator, Evaluation, MIN_EIGENVALUE, SymTensor, isotropic_viscous,
+};
 pub use options::{
     AdvectKind, IceSmoothing, KernelKind, Scheme, SphConfig, StressInterpolation, StressRefKind,
     WallKind,
