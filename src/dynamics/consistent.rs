@@ -11,13 +11,18 @@
 //! in the cells' velocities, and the force on a cell includes the chain rule through it, so the
 //! stress power identity Σ_cells u·f = −Σ_all V σ:ε̇ holds for the whole set.
 
+use std::sync::{Arc, Mutex};
+
 use kiddo::{ImmutableKdTree, SquaredEuclidean};
 use rayon::prelude::*;
 
 use crate::cells::Cells;
 use crate::geo::Basin;
 use crate::rheology::{Rheology, StrainRate, Viscosities};
-use crate::sph::{ConsistentOperator, Kernel, NearestPoint, SymTensor, WallKind, Wendland};
+use crate::sph::{
+    ConsistentOperator, GradientKind, Kernel, NearestPoint, SymTensor, VoronoiOperator, WallKind,
+    Wendland,
+};
 
 /// The consistent scheme's fixed parts: kernel, wall rule and boundary particles.
 pub struct Consistent {
@@ -25,6 +30,9 @@ pub struct Consistent {
     /// The hourglass control's coefficient (`sph.hourglass`).
     hourglass: f64,
     wall: WallKind,
+    /// The strain-rate operator at the cells, and the Voronoi polygons' clip radius, m.
+    gradient: GradientKind,
+    clip: f64,
     /// Boundary particle positions, m.
     bx: Vec<f64>,
     by: Vec<f64>,
@@ -62,6 +70,7 @@ impl Consistent {
         support: f64,
         hourglass: f64,
         wall: WallKind,
+        gradient: GradientKind,
         basin: &Basin,
         origin: [f64; 2],
         dx: f64,
@@ -81,6 +90,8 @@ impl Consistent {
             kernel: Wendland::new(support),
             hourglass,
             wall,
+            gradient,
+            clip: dx.min(0.5 * support),
             bx,
             by,
             normal,
@@ -202,10 +213,17 @@ impl Consistent {
             .collect();
         let h = cells.h.clone();
         let a = cells.conc.clone();
+        let vor = (self.gradient == GradientKind::Voronoi).then(|| VoronoiInput {
+            x: x.clone(),
+            y: y.clone(),
+            clip: self.clip,
+            cache: Mutex::new(None),
+        });
         Geometry {
             n,
             wall: self.wall,
             op,
+            vor,
             vol,
             h,
             a,
@@ -258,6 +276,15 @@ impl Consistent {
     }
 }
 
+/// What the Voronoi operator of a [`Geometry`] is built from, and the operator of the last
+/// release set asked for (the walls' face maps depend on it, the polygons do not).
+struct VoronoiInput {
+    x: Vec<f64>,
+    y: Vec<f64>,
+    clip: f64,
+    cache: Mutex<Option<(Vec<bool>, Arc<VoronoiOperator>)>>,
+}
+
 /// The cells and boundary particles of one evaluation: the operator on their positions, and
 /// what the boundary particles take from the cells (h, A, and the velocity by [`WallKind`]).
 pub struct Geometry {
@@ -265,6 +292,9 @@ pub struct Geometry {
     n: usize,
     wall: WallKind,
     op: ConsistentOperator,
+    /// The Voronoi strain rates at the cells, when `sph.gradient = "voronoi"` (else the
+    /// kernel operator's).
+    vor: Option<VoronoiInput>,
     /// Volumes of all particles; h and A of the cells.
     vol: Vec<f64>,
     h: Vec<f64>,
@@ -348,8 +378,58 @@ impl Geometry {
 
     /// [`Geometry::strain_rates`] with a given release set.
     pub fn strain_rates_with(&self, u: &[f64], v: &[f64], released: &[bool]) -> Vec<SymTensor> {
+        if let Some(vor) = self.voronoi(released) {
+            let mut e = vor.strain_rates(u, v);
+            e.resize(self.vol.len(), SymTensor::default());
+            return e;
+        }
         let (uu, vv) = self.velocities(u, v, released);
         self.op.strain_rates(&uu, &vv)
+    }
+
+    /// The Voronoi operator for the release set `released` (None: the kernel operator's
+    /// strain rates): a face with boundary particle b lets P_b = κ_t t tᵀ + κ_n n nᵀ of the
+    /// ice's velocity through, κ_t = 0 (no-slip) or 1 (free-slip), κ_n = 0 where the wall
+    /// holds the ice and 1 where it is released; off a corner P_b = κ_n I.
+    fn voronoi(&self, released: &[bool]) -> Option<Arc<VoronoiOperator>> {
+        let input = self.vor.as_ref()?;
+        let mut cache = input.cache.lock().expect("no panic while building");
+        if let Some((key, op)) = cache.as_ref()
+            && key.as_slice() == released
+        {
+            return Some(op.clone());
+        }
+        let kt = match self.wall {
+            WallKind::NoSlip => 0.0,
+            WallKind::FreeSlip => 1.0,
+        };
+        let maps: Vec<[[f64; 2]; 2]> = (0..self.tangent.len())
+            .map(|q| {
+                let kn = if released[q] { 1.0 } else { 0.0 };
+                if self.corner[q] {
+                    return [[kn, 0.0], [0.0, kn]];
+                }
+                let t = self.tangent[q];
+                let nr = [t[1], -t[0]];
+                let mut p = [[0.0; 2]; 2];
+                for a in 0..2 {
+                    for b in 0..2 {
+                        p[a][b] = kt * t[a] * t[b] + kn * nr[a] * nr[b];
+                    }
+                }
+                p
+            })
+            .collect();
+        let op = Arc::new(VoronoiOperator::new(
+            self.n,
+            &input.x,
+            &input.y,
+            input.clip,
+            |i| self.op.neighbours(i),
+            &maps,
+        ));
+        *cache = Some((released.to_vec(), op.clone()));
+        Some(op)
     }
 
     /// The stress of `rheology` at every cell's strain rate, h and A, N/m, and zero at the
@@ -389,8 +469,14 @@ impl Geometry {
         out
     }
 
-    /// Σ V σ:ε̇ over all particles, W.
+    /// Σ V σ:ε̇ over all particles (over the cells' Voronoi polygons Ā σ:ε̇), W.
     pub fn dissipation(&self, stress: &[SymTensor], strain: &[SymTensor]) -> f64 {
+        if self.vor.is_some() {
+            let vor = self
+                .voronoi_any()
+                .expect("the Voronoi operator of some release set");
+            return vor.dissipation(&stress[..self.n], &strain[..self.n]);
+        }
         stress
             .iter()
             .zip(strain)
@@ -403,7 +489,37 @@ impl Geometry {
     /// chain rule through the boundary particles' velocities, u_b = Q_b Σ_k w_bk u_k putting
     /// w_bk Q_b f_b on cell k (`released` as in [`Geometry::velocities`]).
     pub fn cell_forces(&self, stress: &[SymTensor], released: &[bool]) -> Vec<[f64; 2]> {
+        if let Some(vor) = self.voronoi(released) {
+            return vor.forces(&stress[..self.n]);
+        }
         self.gather(self.op.forces(stress), released)
+    }
+
+    /// The Voronoi operator last built, or that of walls holding everywhere (the polygons,
+    /// and so the areas, do not depend on the release set).
+    fn voronoi_any(&self) -> Option<Arc<VoronoiOperator>> {
+        let input = self.vor.as_ref()?;
+        if let Some((_, op)) = input
+            .cache
+            .lock()
+            .expect("no panic while building")
+            .as_ref()
+        {
+            return Some(op.clone());
+        }
+        self.voronoi(&vec![false; self.tangent.len()])
+    }
+
+    /// The cells' diagonal blocks of the force of linear viscous stresses with the per-particle
+    /// `(ζ, η)` of `visc` (see [`ConsistentOperator::viscous_diagonal`]; without the chain rule
+    /// through the boundary particles), N s/m.
+    pub fn viscous_diagonal(&self, visc: &[(f64, f64)], released: &[bool]) -> Vec<SymTensor> {
+        let mut d = match self.voronoi(released) {
+            Some(vor) => vor.viscous_diagonal(&visc[..self.n]),
+            None => self.op.viscous_diagonal(visc),
+        };
+        d.truncate(self.n);
+        d
     }
 
     /// The force on each cell of the stresses `stress` (see [`Geometry::cell_forces`]) and of

@@ -387,6 +387,7 @@ impl Dynamics {
                 cfg.sph.support_m.expect("resolved"),
                 cfg.sph.hourglass,
                 cfg.sph.wall,
+                cfg.sph.gradient,
                 &basin,
                 [cfg.grid.x0_m, cfg.grid.y0_m],
                 cfg.grid.dx_m,

@@ -494,7 +494,7 @@ pub fn isotropic_viscous(e: SymTensor, zeta: f64, eta: f64) -> SymTensor {
 /// Add V E_α : C E_β to `d` (as xx, yy, xy for α, β ∈ {x, y}), where E_x = sym(e_x ⊗ c) and
 /// E_y = sym(e_y ⊗ c) are the strain rates of unit velocities through coefficient `c`, and C
 /// the isotropic law (ζ, η).
-fn add_block(d: &mut SymTensor, vol: f64, (zeta, eta): (f64, f64), c: [f64; 2]) {
+pub(crate) fn add_block(d: &mut SymTensor, vol: f64, (zeta, eta): (f64, f64), c: [f64; 2]) {
     let law = |e: SymTensor| isotropic_viscous(e, zeta, eta);
     let ex = SymTensor {
         xx: c[0],

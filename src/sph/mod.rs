@@ -11,15 +11,17 @@ use kiddo::{ImmutableKdTree, SquaredEuclidean};
 
 pub mod consistent;
 mod options;
+pub mod voronoi;
 pub mod wendland;
 
 pub use consistent::{
     ConsistentOperator, Evaluation, MIN_EIGENVALUE, SymTensor, isotropic_viscous,
 };
 pub use options::{
-    AdvectKind, IceSmoothing, KernelKind, Scheme, SphConfig, StressInterpolation, StressRefKind,
-    WallKind,
+    AdvectKind, GradientKind, IceSmoothing, KernelKind, Scheme, SphConfig, StressInterpolation,
+    StressRefKind, WallKind,
 };
+pub use voronoi::VoronoiOperator;
 pub use wendland::Wendland;
 
 /// A radially symmetric SPH kernel of unit area.

@@ -86,6 +86,19 @@ pub enum WallKind {
     FreeSlip,
 }
 
+/// The consistent scheme's strain-rate operator at the cells (docs/model.md §13.9).
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum GradientKind {
+    /// The corrected Wendland kernel sums over the support ([`super::ConsistentOperator`]).
+    #[default]
+    Kernel,
+    /// The boundary integral over each cell's Voronoi polygon among cells and boundary
+    /// particles ([`super::VoronoiOperator`]): a uniform stress puts no force on any cell
+    /// the polygons close around, however irregular the cells.
+    Voronoi,
+}
+
 /// SPH operator settings (docs/model.md §2).
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
@@ -96,6 +109,8 @@ pub struct SphConfig {
     pub support_m: Option<f64>,
     /// How the consistent scheme's boundary particles move.
     pub wall: WallKind,
+    /// The consistent scheme's strain-rate operator **[choice]**.
+    pub gradient: GradientKind,
     /// The consistent scheme's hourglass control c: the pairwise damping, at c times the
     /// local shear viscosity, of the velocity differences the gradients do not explain
     /// (docs/model.md §13.3) **[choice]** 1.
@@ -159,6 +174,7 @@ impl Default for SphConfig {
             scheme: Scheme::default(),
             support_m: None,
             wall: WallKind::default(),
+            gradient: GradientKind::default(),
             hourglass: 1.0,
             kernel: KernelKind::Gaussian,
             length_scale_m: None,
