@@ -11,8 +11,6 @@
 //! in the cells' velocities, and the force on a cell includes the chain rule through it, so the
 //! stress power identity Σ_cells u·f = −Σ_all V σ:ε̇ holds for the whole set.
 
-use std::sync::{Arc, Mutex};
-
 use kiddo::{ImmutableKdTree, SquaredEuclidean};
 use rayon::prelude::*;
 
@@ -45,6 +43,14 @@ pub struct Consistent {
     /// Volume (area) of a boundary particle, m².
     bvol: f64,
     tree: Option<ImmutableKdTree<f64, 2>>,
+    /// The coast's points and, per point, the next and previous point along its line
+    /// (`u32::MAX`: none), and a search tree over the points (the Voronoi walls).
+    coast: Vec<[f64; 2]>,
+    next: Vec<u32>,
+    prev: Vec<u32>,
+    coast_tree: Option<ImmutableKdTree<f64, 2>>,
+    /// The longest coast segment, m.
+    longest: f64,
 }
 
 /// The boundary particles in reach of the cells over one full step (indices, ascending).
@@ -86,7 +92,30 @@ impl Consistent {
             let e: Vec<[f64; 2]> = bx.iter().zip(&by).map(|(&x, &y)| [x, y]).collect();
             ImmutableKdTree::new_from_slice(&e).expect("fewer than 2^32 points")
         });
+        let coast: Vec<[f64; 2]> = basin
+            .coast_x
+            .iter()
+            .zip(&basin.coast_y)
+            .map(|(&x, &y)| [x, y])
+            .collect();
+        let next = basin.coast_next.clone();
+        let mut prev = vec![u32::MAX; coast.len()];
+        let mut longest: f64 = 0.0;
+        for (i, &j) in next.iter().enumerate() {
+            if j != u32::MAX {
+                prev[j as usize] = i as u32;
+                let (a, b) = (coast[i], coast[j as usize]);
+                longest = longest.max((b[0] - a[0]).hypot(b[1] - a[1]));
+            }
+        }
+        let coast_tree = (!coast.is_empty())
+            .then(|| ImmutableKdTree::new_from_slice(&coast).expect("fewer than 2^32 points"));
         Consistent {
+            coast,
+            next,
+            prev,
+            coast_tree,
+            longest,
             kernel: Wendland::new(support),
             hourglass,
             wall,
@@ -213,11 +242,22 @@ impl Consistent {
             .collect();
         let h = cells.h.clone();
         let a = cells.conc.clone();
-        let vor = (self.gradient == GradientKind::Voronoi).then(|| VoronoiInput {
-            x: x.clone(),
-            y: y.clone(),
-            clip: self.clip,
-            cache: Mutex::new(None),
+        let vor = (self.gradient == GradientKind::Voronoi).then(|| {
+            let input = self.voronoi_input(&x, &y, n, &op);
+            // no-slip walls: the face takes ½(u_i + u_w), zero where the wall holds
+            let midpoint_from = match self.wall {
+                WallKind::NoSlip => n,
+                WallKind::FreeSlip => input.x.len(),
+            };
+            let vor = VoronoiOperator::new(
+                n,
+                &input.x,
+                &input.y,
+                input.clip,
+                |i| &input.candidates[i],
+                midpoint_from,
+            );
+            (input, vor)
         });
         Geometry {
             n,
@@ -230,6 +270,141 @@ impl Consistent {
             weights,
             tangent,
             corner,
+        }
+    }
+
+    /// The Voronoi walls of the cells at (`x`, `y`) (the first `n` of the particles): each
+    /// cell's mirror image across every coast segment within the clip radius whose nearest
+    /// point to the cell lies inside the segment, and its point reflection through every coast
+    /// point within the clip radius that is nearest point of neither segment there (a
+    /// corner); and, per cell, the cells and walls that can bound its polygon.
+    fn voronoi_input(
+        &self,
+        x: &[f64],
+        y: &[f64],
+        n: usize,
+        op: &ConsistentOperator,
+    ) -> VoronoiInput {
+        let r = self.clip;
+        let walls: Vec<Vec<Wall>> = (0..n)
+            .into_par_iter()
+            .map(|i| {
+                let Some(tree) = &self.coast_tree else {
+                    return vec![];
+                };
+                let p = [x[i], y[i]];
+                let reach = r + self.longest;
+                let mut near: Vec<u32> = tree
+                    .query(&p)
+                    .within::<SquaredEuclidean<f64>>(reach * reach)
+                    .execute()
+                    .into_iter()
+                    .map(|n| n.item)
+                    .collect();
+                near.sort_unstable();
+                let mut out = vec![];
+                // the foot of p on the segment from point a to next[a]: (t, foot)
+                let foot = |a: usize| -> Option<(f64, [f64; 2])> {
+                    let b = self.next[a];
+                    if b == u32::MAX {
+                        return None;
+                    }
+                    let (a, b) = (self.coast[a], self.coast[b as usize]);
+                    let d = [b[0] - a[0], b[1] - a[1]];
+                    let l2 = d[0] * d[0] + d[1] * d[1];
+                    if l2 == 0.0 {
+                        return None;
+                    }
+                    let t = ((p[0] - a[0]) * d[0] + (p[1] - a[1]) * d[1]) / l2;
+                    Some((t, [a[0] + t * d[0], a[1] + t * d[1]]))
+                };
+                for &a in &near {
+                    let a = a as usize;
+                    if let Some((t, f)) = foot(a)
+                        && (0.0..=1.0).contains(&t)
+                    {
+                        let d = [p[0] - f[0], p[1] - f[1]];
+                        let dist = d[0].hypot(d[1]);
+                        if dist > 0.0 && dist < r {
+                            out.push(Wall {
+                                at: [f[0] - d[0], f[1] - d[1]],
+                                normal: [d[0] / dist, d[1] / dist],
+                                corner: false,
+                            });
+                        }
+                    }
+                    // a corner: p beyond the ends of both segments at this point
+                    let c = self.coast[a];
+                    let d = [p[0] - c[0], p[1] - c[1]];
+                    let dist = d[0].hypot(d[1]);
+                    if dist == 0.0 || dist >= r {
+                        continue;
+                    }
+                    let after = foot(a).is_none_or(|(t, _)| t < 0.0);
+                    let before = {
+                        let q = self.prev[a];
+                        q == u32::MAX || foot(q as usize).is_none_or(|(t, _)| t > 1.0)
+                    };
+                    if after && before {
+                        out.push(Wall {
+                            at: [c[0] - d[0], c[1] - d[1]],
+                            normal: [d[0] / dist, d[1] / dist],
+                            corner: true,
+                        });
+                    }
+                }
+                out
+            })
+            .collect();
+        let mut px = x[..n].to_vec();
+        let mut py = y[..n].to_vec();
+        let mut owner = vec![];
+        let mut normal = vec![];
+        let mut corner = vec![];
+        let mut first = Vec::with_capacity(n + 1);
+        for (i, w) in walls.iter().enumerate() {
+            first.push(owner.len());
+            for w in w {
+                px.push(w.at[0]);
+                py.push(w.at[1]);
+                owner.push(i as u32);
+                normal.push(w.normal);
+                corner.push(w.corner);
+            }
+        }
+        first.push(owner.len());
+        // the candidates of cell i: its kernel neighbours among the cells, and the walls of
+        // those cells and of its own (a wall within 2R of i belongs to a cell within 3R)
+        let candidates: Vec<Vec<u32>> = (0..n)
+            .into_par_iter()
+            .map(|i| {
+                let mut c: Vec<u32> = vec![];
+                let own = std::iter::once(i as u32);
+                for j in op
+                    .neighbours(i)
+                    .iter()
+                    .copied()
+                    .filter(|&j| (j as usize) < n)
+                    .chain(own)
+                {
+                    let j = j as usize;
+                    if j != i {
+                        c.push(j as u32);
+                    }
+                    c.extend((first[j]..first[j + 1]).map(|w| (n + w) as u32));
+                }
+                c.sort_unstable();
+                c
+            })
+            .collect();
+        VoronoiInput {
+            x: px,
+            y: py,
+            clip: r,
+            owner,
+            normal,
+            corner,
+            candidates,
         }
     }
 
@@ -276,13 +451,27 @@ impl Consistent {
     }
 }
 
-/// What the Voronoi operator of a [`Geometry`] is built from, and the operator of the last
-/// release set asked for (the walls' face maps depend on it, the polygons do not).
+/// What the Voronoi operator of a [`Geometry`] is built from: the cells and their walls.
 struct VoronoiInput {
+    /// The cells' positions, then the walls', m.
     x: Vec<f64>,
     y: Vec<f64>,
     clip: f64,
-    cache: Mutex<Option<(Vec<bool>, Arc<VoronoiOperator>)>>,
+    /// Per wall, the cell it mirrors, the coast's unit normal toward that cell, and whether it
+    /// is a corner's point reflection.
+    owner: Vec<u32>,
+    normal: Vec<[f64; 2]>,
+    corner: Vec<bool>,
+    /// Per cell, the particles that can bound its polygon (ascending).
+    candidates: Vec<Vec<u32>>,
+}
+
+/// A Voronoi wall of one cell: its mirror image across a coast segment (or point reflection
+/// through a corner), with the coast's unit normal toward the cell.
+struct Wall {
+    at: [f64; 2],
+    normal: [f64; 2],
+    corner: bool,
 }
 
 /// The cells and boundary particles of one evaluation: the operator on their positions, and
@@ -294,7 +483,7 @@ pub struct Geometry {
     op: ConsistentOperator,
     /// The Voronoi strain rates at the cells, when `sph.gradient = "voronoi"` (else the
     /// kernel operator's).
-    vor: Option<VoronoiInput>,
+    vor: Option<(VoronoiInput, VoronoiOperator)>,
     /// Volumes of all particles; h and A of the cells.
     vol: Vec<f64>,
     h: Vec<f64>,
@@ -323,7 +512,8 @@ impl Geometry {
     /// whose mirror image's Shepard mean cell velocity points away from the land. The wall holds ice that
     /// presses on it but has no tensile strength, so there it follows the ice's normal motion.
     pub fn released(&self, u: &[f64], v: &[f64]) -> Vec<bool> {
-        self.weights
+        let mut out: Vec<bool> = self
+            .weights
             .iter()
             .zip(&self.tangent)
             .map(|(w, t)| {
@@ -331,7 +521,15 @@ impl Geometry {
                 // the ocean-pointing normal is (t_y, −t_x)
                 su * t[1] - sv * t[0] > 0.0
             })
-            .collect()
+            .collect();
+        // then the Voronoi walls: released where their cell moves away from the coast
+        if let Some((vor, _)) = &self.vor {
+            out.extend(vor.owner.iter().zip(&vor.normal).map(|(&i, nr)| {
+                let i = i as usize;
+                u[i] * nr[0] + v[i] * nr[1] > 0.0
+            }));
+        }
+        out
     }
 
     /// Velocities of all particles from the cells' (`u`, `v`): the boundary particles' are
@@ -378,8 +576,9 @@ impl Geometry {
 
     /// [`Geometry::strain_rates`] with a given release set.
     pub fn strain_rates_with(&self, u: &[f64], v: &[f64], released: &[bool]) -> Vec<SymTensor> {
-        if let Some(vor) = self.voronoi(released) {
-            let mut e = vor.strain_rates(u, v);
+        if let Some(vor) = self.voronoi() {
+            let (uu, vv) = self.wall_velocities(u, v, released);
+            let mut e = vor.strain_rates(&uu, &vv);
             e.resize(self.vol.len(), SymTensor::default());
             return e;
         }
@@ -387,49 +586,9 @@ impl Geometry {
         self.op.strain_rates(&uu, &vv)
     }
 
-    /// The Voronoi operator for the release set `released` (None: the kernel operator's
-    /// strain rates): a face with boundary particle b lets P_b = κ_t t tᵀ + κ_n n nᵀ of the
-    /// ice's velocity through, κ_t = 0 (no-slip) or 1 (free-slip), κ_n = 0 where the wall
-    /// holds the ice and 1 where it is released; off a corner P_b = κ_n I.
-    fn voronoi(&self, released: &[bool]) -> Option<Arc<VoronoiOperator>> {
-        let input = self.vor.as_ref()?;
-        let mut cache = input.cache.lock().expect("no panic while building");
-        if let Some((key, op)) = cache.as_ref()
-            && key.as_slice() == released
-        {
-            return Some(op.clone());
-        }
-        let kt = match self.wall {
-            WallKind::NoSlip => 0.0,
-            WallKind::FreeSlip => 1.0,
-        };
-        let maps: Vec<[[f64; 2]; 2]> = (0..self.tangent.len())
-            .map(|q| {
-                let kn = if released[q] { 1.0 } else { 0.0 };
-                if self.corner[q] {
-                    return [[kn, 0.0], [0.0, kn]];
-                }
-                let t = self.tangent[q];
-                let nr = [t[1], -t[0]];
-                let mut p = [[0.0; 2]; 2];
-                for a in 0..2 {
-                    for b in 0..2 {
-                        p[a][b] = kt * t[a] * t[b] + kn * nr[a] * nr[b];
-                    }
-                }
-                p
-            })
-            .collect();
-        let op = Arc::new(VoronoiOperator::new(
-            self.n,
-            &input.x,
-            &input.y,
-            input.clip,
-            |i| self.op.neighbours(i),
-            &maps,
-        ));
-        *cache = Some((released.to_vec(), op.clone()));
-        Some(op)
+    /// The Voronoi operator (None: the kernel operator's strain rates).
+    fn voronoi(&self) -> Option<&VoronoiOperator> {
+        self.vor.as_ref().map(|(_, op)| op)
     }
 
     /// The stress of `rheology` at every cell's strain rate, h and A, N/m, and zero at the
@@ -471,10 +630,7 @@ impl Geometry {
 
     /// Σ V σ:ε̇ over all particles (over the cells' Voronoi polygons Ā σ:ε̇), W.
     pub fn dissipation(&self, stress: &[SymTensor], strain: &[SymTensor]) -> f64 {
-        if self.vor.is_some() {
-            let vor = self
-                .voronoi_any()
-                .expect("the Voronoi operator of some release set");
+        if let Some(vor) = self.voronoi() {
             return vor.dissipation(&stress[..self.n], &strain[..self.n]);
         }
         stress
@@ -489,32 +645,66 @@ impl Geometry {
     /// chain rule through the boundary particles' velocities, u_b = Q_b Σ_k w_bk u_k putting
     /// w_bk Q_b f_b on cell k (`released` as in [`Geometry::velocities`]).
     pub fn cell_forces(&self, stress: &[SymTensor], released: &[bool]) -> Vec<[f64; 2]> {
-        if let Some(vor) = self.voronoi(released) {
-            return vor.forces(&stress[..self.n]);
+        if let Some(vor) = self.voronoi() {
+            let mut f = vor.forces(&stress[..self.n]);
+            // the walls' forces to their cells, through u_w = R_w u_owner (R symmetric)
+            let input = &self.vor.as_ref().expect("a Voronoi input").0;
+            for q in 0..input.owner.len() {
+                let r = self.reflection(q, released);
+                let fw = f[self.n + q];
+                let o = input.owner[q] as usize;
+                f[o][0] += r[0][0] * fw[0] + r[0][1] * fw[1];
+                f[o][1] += r[1][0] * fw[0] + r[1][1] * fw[1];
+            }
+            f.truncate(self.n);
+            return f;
         }
         self.gather(self.op.forces(stress), released)
     }
 
-    /// The Voronoi operator last built, or that of walls holding everywhere (the polygons,
-    /// and so the areas, do not depend on the release set).
-    fn voronoi_any(&self) -> Option<Arc<VoronoiOperator>> {
-        let input = self.vor.as_ref()?;
-        if let Some((_, op)) = input
-            .cache
-            .lock()
-            .expect("no panic while building")
-            .as_ref()
-        {
-            return Some(op.clone());
+    /// The reflection R_w = s_t t tᵀ + s_n n nᵀ of Voronoi wall `q` (off a corner s_n I), s as in
+    /// [`Geometry::velocities`].
+    fn reflection(&self, q: usize, released: &[bool]) -> [[f64; 2]; 2] {
+        let input = &self.vor.as_ref().expect("a Voronoi input").0;
+        let nb = self.tangent.len();
+        let sn = if released[nb + q] { 1.0 } else { -1.0 };
+        if input.corner[q] {
+            return [[sn, 0.0], [0.0, sn]];
         }
-        self.voronoi(&vec![false; self.tangent.len()])
+        let st = match self.wall {
+            WallKind::NoSlip => -1.0,
+            WallKind::FreeSlip => 1.0,
+        };
+        let nr = input.normal[q];
+        let t = [-nr[1], nr[0]];
+        let mut r = [[0.0; 2]; 2];
+        for a in 0..2 {
+            for b in 0..2 {
+                r[a][b] = st * t[a] * t[b] + sn * nr[a] * nr[b];
+            }
+        }
+        r
+    }
+
+    /// The cells' velocities followed by the Voronoi walls' R_w u_owner.
+    fn wall_velocities(&self, u: &[f64], v: &[f64], released: &[bool]) -> (Vec<f64>, Vec<f64>) {
+        let (mut uu, mut vv) = (u[..self.n].to_vec(), v[..self.n].to_vec());
+        if let Some((input, _)) = &self.vor {
+            for q in 0..input.owner.len() {
+                let r = self.reflection(q, released);
+                let o = input.owner[q] as usize;
+                uu.push(r[0][0] * u[o] + r[0][1] * v[o]);
+                vv.push(r[1][0] * u[o] + r[1][1] * v[o]);
+            }
+        }
+        (uu, vv)
     }
 
     /// The cells' diagonal blocks of the force of linear viscous stresses with the per-particle
     /// `(ζ, η)` of `visc` (see [`ConsistentOperator::viscous_diagonal`]; without the chain rule
     /// through the boundary particles), N s/m.
-    pub fn viscous_diagonal(&self, visc: &[(f64, f64)], released: &[bool]) -> Vec<SymTensor> {
-        let mut d = match self.voronoi(released) {
+    pub fn viscous_diagonal(&self, visc: &[(f64, f64)]) -> Vec<SymTensor> {
+        let mut d = match self.voronoi() {
             Some(vor) => vor.viscous_diagonal(&visc[..self.n]),
             None => self.op.viscous_diagonal(visc),
         };
@@ -792,7 +982,7 @@ mod tests {
 
     /// A closed 300 × 200 km box of 25-km cells, every cell moved by up to ±0.3Δx, under the
     /// consistent scheme with wall rule `wall`.
-    fn pack(wall: WallKind, seed: &mut u64) -> crate::scenario::Initial {
+    fn pack(wall: WallKind, gradient: GradientKind, seed: &mut u64) -> crate::scenario::Initial {
         let toml = r#"
 [grid]
 nx = 12
@@ -814,6 +1004,7 @@ kind = "zero"
 "#;
         let mut cfg = Config::from_toml_str(toml, &["sph.scheme=\"consistent\"".into()]).unwrap();
         cfg.sph.wall = wall;
+        cfg.sph.gradient = gradient;
         assert_eq!(cfg.sph.scheme, Scheme::Consistent);
         let mut init = crate::scenario::build(&cfg).unwrap();
         let c = &mut init.cells;
@@ -834,8 +1025,13 @@ kind = "zero"
     #[test]
     fn the_stress_with_walls_only_dissipates() {
         let mut seed = 5u64;
-        for wall in [WallKind::NoSlip, WallKind::FreeSlip] {
-            let init = pack(wall, &mut seed);
+        for (wall, grad) in [
+            (WallKind::NoSlip, GradientKind::Kernel),
+            (WallKind::FreeSlip, GradientKind::Kernel),
+            (WallKind::NoSlip, GradientKind::Voronoi),
+            (WallKind::FreeSlip, GradientKind::Voronoi),
+        ] {
+            let init = pack(wall, grad, &mut seed);
             let d = &init.dynamics;
             let scheme = d.consistent.as_ref().unwrap();
             let frame = scheme.frame(&init.cells.x, &init.cells.y);
@@ -863,13 +1059,63 @@ kind = "zero"
                     .zip(&v)
                     .map(|((f, u), v)| (u * f[0]).abs() + (v * f[1]).abs())
                     .sum();
-                assert!(diss >= 0.0, "{wall:?} case {case}: dissipation {diss}");
+                assert!(
+                    diss >= 0.0,
+                    "{wall:?} {grad:?} case {case}: dissipation {diss}"
+                );
                 assert!(
                     (power + diss).abs() <= 1e-10 * scale,
-                    "{wall:?} case {case}: power {power} W, dissipation {diss} W"
+                    "{wall:?} {grad:?} case {case}: power {power} W, dissipation {diss} W"
                 );
             }
             assert!(released_some, "{wall:?}: no case released the wall");
+        }
+    }
+
+    /// The Voronoi gradient meets the integration constraint next to no-slip walls: a uniform
+    /// isotropic stress (the pressure of compact 2-m ice) puts no force on any cell of a
+    /// jittered pack filling a closed box, while the kernel sums leave forces of the order of
+    /// the wind's stress on the cells by the walls. (Free-slip walls still leave up to
+    /// 0.04 N/m² with the Voronoi gradient: docs/measurements.md.)
+    #[test]
+    fn a_uniform_pressure_moves_no_cell_of_a_boxed_pack() {
+        let mut seed = 21u64;
+        let p = 2.0 * 27_500.0;
+        for wall in [WallKind::NoSlip] {
+            let mut worst = [0.0f64; 2];
+            for (k, grad) in [GradientKind::Kernel, GradientKind::Voronoi]
+                .into_iter()
+                .enumerate()
+            {
+                let init = pack(wall, grad, &mut seed);
+                let scheme = init.dynamics.consistent.as_ref().unwrap();
+                let frame = scheme.frame(&init.cells.x, &init.cells.y);
+                let mut y = vec![];
+                init.cells.pack(&mut y);
+                let g = scheme.geometry(&frame, &init.cells, &y);
+                let n = init.cells.len();
+                let zero = vec![0.0; n];
+                let released = g.released(&zero, &zero);
+                let mut stress = vec![SymTensor::default(); g.operator().len()];
+                for s in &mut stress[..n] {
+                    *s = SymTensor {
+                        xx: -p,
+                        yy: -p,
+                        xy: 0.0,
+                    };
+                }
+                let f = g.cell_forces(&stress, &released);
+                for (i, f) in f.iter().enumerate() {
+                    worst[k] = worst[k].max(f[0].hypot(f[1]) / init.cells.area[i]);
+                }
+            }
+            // N/m²: the 10 m/s wind's stress is 0.156
+            assert!(
+                worst[1] < 1e-12 * p / 25e3,
+                "{wall:?} Voronoi: {:e}",
+                worst[1]
+            );
+            assert!(worst[0] > 0.01, "{wall:?} kernel: {:e}", worst[0]);
         }
     }
 
@@ -879,7 +1125,7 @@ kind = "zero"
     #[test]
     fn linear_fields_are_exact_next_to_the_walls() {
         let mut seed = 9u64;
-        let init = pack(WallKind::NoSlip, &mut seed);
+        let init = pack(WallKind::NoSlip, GradientKind::Kernel, &mut seed);
         let scheme = init.dynamics.consistent.as_ref().unwrap();
         let frame = scheme.frame(&init.cells.x, &init.cells.y);
         let mut y = vec![];
@@ -920,7 +1166,7 @@ kind = "zero"
     #[test]
     fn boundary_particles_line_the_box_behind_its_walls() {
         let mut seed = 1u64;
-        let init = pack(WallKind::NoSlip, &mut seed);
+        let init = pack(WallKind::NoSlip, GradientKind::Kernel, &mut seed);
         let scheme = init.dynamics.consistent.as_ref().unwrap();
         let (bx, by) = scheme.boundary();
         assert!(!bx.is_empty());

@@ -313,7 +313,7 @@ impl CellSystem<'_> {
                 .collect();
             let fp = g.cell_forces(&pressure, &released);
             let visc: Vec<(f64, f64)> = vs.iter().map(|v| (v.zeta, v.eta)).collect();
-            let diag = g.viscous_diagonal(&visc, &released);
+            let diag = g.viscous_diagonal(&visc);
             let hg = scheme.hourglass();
             let hdiag = g.hourglass_diagonal(&vs, hg);
             let vol = g.cell_volumes();

@@ -30,8 +30,8 @@ const DISC_SIDES: usize = 32;
 /// The label of a polygon edge no neighbour bounds.
 const FREE: u32 = u32::MAX;
 
-/// The smallest pivot of the 4×4 system for G_i, relative to Ā_i, with which free and wall faces
-/// take the linear continuation of the cell's velocity (a polygon closed by cells has Ā I).
+/// The smallest pivot of the 4×4 system for G_i, relative to Ā_i, with which free faces take the
+/// linear continuation of the cell's velocity (a polygon closed by neighbours has Ā I).
 pub const MIN_CONDITION: f64 = 0.1;
 
 /// A 4×2 map from a velocity to a velocity gradient (∂u/∂x, ∂u/∂y, ∂v/∂x, ∂v/∂y), 1/m.
@@ -40,9 +40,11 @@ type Coef = [[f64; 2]; 4];
 /// The Voronoi operator of `n` cells among cells and boundary particles (see the module docs).
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct VoronoiOperator {
+    /// Number of columns: all particles.
+    cols: usize,
     /// Ā_i, the clipped polygon's area per cell, m².
     area: Vec<f64>,
-    /// Whether cell i's free and wall faces take the linear continuation of its velocity.
+    /// Whether cell i's free faces take the linear continuation of its velocity.
     exact: Vec<bool>,
     /// Cell i's entries are `start[i]..start[i + 1]` of `col` and `coef`: G_i = Σ B_ik u_k.
     start: Vec<usize>,
@@ -55,33 +57,31 @@ pub struct VoronoiOperator {
 }
 
 impl VoronoiOperator {
-    /// The operator for the `n` cells that are the first of the particles at (`x`, `y`); the
-    /// others are boundary particles, whose faces with a cell are walls on which the ice's
-    /// velocity is `wall[k − n]` (a 2×2 map: the projection the wall lets through) times the
-    /// linear continuation of the cell's velocity. Polygons are clipped to discs of radius
-    /// `radius`; `candidates(i)` lists (ascending) every particle within 2 `radius` of cell i
-    /// (it may list i itself and farther particles).
+    /// The operator for the `n` cells that are the first of the particles at (`x`, `y`) (the
+    /// others, boundary particles, bound the cells' polygons and lend their velocities, but
+    /// have no rows). Polygons are clipped to discs of radius `radius`; `candidates(i)` lists
+    /// (ascending) every particle within 2 `radius` of cell i (it may list i itself and
+    /// farther particles). Faces with particles from `midpoint_from` on take the mean
+    /// ½(u_i + u_k) alone, without the centroid term (no-slip walls, whose mirrored velocity
+    /// field is not linear along the wall).
     pub fn new<'a, F>(
         n: usize,
         x: &[f64],
         y: &[f64],
         radius: f64,
         candidates: F,
-        wall: &[[[f64; 2]; 2]],
+        midpoint_from: usize,
     ) -> Self
     where
         F: Fn(usize) -> &'a [u32] + Sync,
     {
-        assert_eq!(
-            wall.len() + n,
-            x.len(),
-            "one wall map per boundary particle"
-        );
+        let cols = x.len();
         let rows: Vec<Row> = (0..n)
             .into_par_iter()
-            .map(|i| row(i, n, x, y, radius, candidates(i), wall))
+            .map(|i| row(i, x, y, radius, candidates(i), midpoint_from))
             .collect();
         let mut op = VoronoiOperator {
+            cols,
             start: Vec::with_capacity(n + 1),
             ..Default::default()
         };
@@ -96,11 +96,11 @@ impl VoronoiOperator {
             op.start.push(op.col.len());
         }
         // the transpose, rows ascending within each column
-        let mut count = vec![0usize; n + 1];
+        let mut count = vec![0usize; cols + 1];
         for &k in &op.col {
             count[k as usize + 1] += 1;
         }
-        for k in 0..n {
+        for k in 0..cols {
             count[k + 1] += count[k];
         }
         op.t_start = count.clone();
@@ -133,9 +133,9 @@ impl VoronoiOperator {
         &self.area
     }
 
-    /// Whether cell i is exact for linear fields (that meet the walls' conditions): its free
-    /// and wall faces, if any, take the linear continuation of its velocity (see
-    /// [`MIN_CONDITION`]); a polygon closed by cells always is.
+    /// Whether cell i is exact for linear fields: its free faces, if any, take the linear
+    /// continuation of its velocity (see [`MIN_CONDITION`]); a polygon closed by neighbours
+    /// always is.
     pub fn is_exact(&self, i: usize) -> bool {
         self.exact[i]
     }
@@ -144,8 +144,8 @@ impl VoronoiOperator {
     /// velocities (`u`, `v`).
     pub fn velocity_gradients(&self, u: &[f64], v: &[f64]) -> Vec<[f64; 4]> {
         assert!(
-            u.len() >= self.len() && v.len() >= self.len(),
-            "one velocity per cell"
+            u.len() >= self.cols && v.len() >= self.cols,
+            "one velocity per column"
         );
         (0..self.len())
             .into_par_iter()
@@ -178,7 +178,7 @@ impl VoronoiOperator {
     /// N: the negative adjoint of [`VoronoiOperator::strain_rates`].
     pub fn forces(&self, stress: &[SymTensor]) -> Vec<[f64; 2]> {
         assert_eq!(stress.len(), self.len(), "one stress per cell");
-        (0..self.len())
+        (0..self.cols)
             .into_par_iter()
             .map(|k| {
                 let mut f = [0.0; 2];
@@ -198,7 +198,7 @@ impl VoronoiOperator {
     /// N s/m.
     pub fn viscous_diagonal(&self, visc: &[(f64, f64)]) -> Vec<SymTensor> {
         assert_eq!(visc.len(), self.len(), "one viscosity per cell");
-        (0..self.len())
+        (0..self.cols)
             .into_par_iter()
             .map(|k| {
                 let mut d = [[0.0; 2]; 2];
@@ -257,19 +257,10 @@ struct Row {
 }
 
 /// Cell i's polygon area and entries (k, B_ik), k ascending: G_i solves
-/// Ā G − G (K + F) − Σ_w ℓ_w P_w G (d_w ⊗ n_w) = S (the module docs' sums, with
-/// F = Σ_free ℓ d ⊗ n and K = Σ_faces ℓ (c ⊗ n − n ⊗ c), zero on a closed Voronoi polygon),
-/// or, where that system is near singular, Ā G − G K = S with the free and wall faces taking
-/// the cell's own velocity.
-fn row(
-    i: usize,
-    n: usize,
-    x: &[f64],
-    y: &[f64],
-    radius: f64,
-    cand: &[u32],
-    wall: &[[[f64; 2]; 2]],
-) -> Row {
+/// Ā G − G (K + F) = S (the module docs' sums, with F = Σ_free ℓ d ⊗ n and
+/// K = Σ_faces ℓ (c ⊗ n − n ⊗ c), zero on a closed Voronoi polygon), or, where that system is
+/// near singular, Ā G − G K = S with the free faces taking the cell's own velocity.
+fn row(i: usize, x: &[f64], y: &[f64], radius: f64, cand: &[u32], midpoint_from: usize) -> Row {
     let xi = [x[i], y[i]];
     let poly = clipped_cell(
         radius,
@@ -291,7 +282,6 @@ fn row(
     let mut entries: Vec<(u32, Coef)> = vec![];
     let mut k_mat = [[0.0; 2]; 2];
     let mut f_mat = [[0.0; 2]; 2];
-    let mut walls: Vec<(f64, [[f64; 2]; 2], [[f64; 2]; 2])> = vec![];
     let add_outer = |c: &mut Coef, s: [f64; 2]| {
         for a in 0..2 {
             for b in 0..2 {
@@ -321,24 +311,10 @@ fn row(
         let d = [x[k] - xi[0], y[k] - xi[1]];
         let r = d[0].hypot(d[1]);
         let nrm = [d[0] / r, d[1] / r];
-        if k >= n {
-            // a wall face: the face value P (u_i + G d_f)
-            let pw = wall[k - n];
-            for a in 0..2 {
-                for b in 0..2 {
-                    for c in 0..2 {
-                        own[2 * a + b][c] += len * pw[a][c] * nrm[b];
-                    }
-                }
-            }
-            let dn = [
-                [f[0] * nrm[0], f[0] * nrm[1]],
-                [f[1] * nrm[0], f[1] * nrm[1]],
-            ];
-            walls.push((len, pw, dn));
-            continue;
-        }
-        let c = [f[0] - 0.5 * d[0], f[1] - 0.5 * d[1]];
+        // the face centroid's offset from the pair's midpoint: in the sums, except on midpoint
+        // faces; in K always, so that a closed polygon keeps M = Ā I
+        let cg = [f[0] - 0.5 * d[0], f[1] - 0.5 * d[1]];
+        let c = if k >= midpoint_from { [0.0; 2] } else { cg };
         add_outer(
             &mut own,
             [
@@ -357,7 +333,7 @@ fn row(
         entries.push((label, ck));
         for a in 0..2 {
             for b in 0..2 {
-                k_mat[a][b] += len * (c[a] * nrm[b] - nrm[a] * c[b]);
+                k_mat[a][b] += len * (cg[a] * nrm[b] - nrm[a] * cg[b]);
             }
         }
     }
@@ -379,19 +355,6 @@ fn row(
             for b in 0..2 {
                 for c in 0..2 {
                     l[2 * a + b][2 * a + c] -= x_mat[c][b];
-                }
-            }
-        }
-        if linear {
-            for (len, pw, dn) in &walls {
-                for a in 0..2 {
-                    for b in 0..2 {
-                        for c in 0..2 {
-                            for e in 0..2 {
-                                l[2 * a + b][2 * c + e] -= len * pw[a][c] * dn[e][b];
-                            }
-                        }
-                    }
                 }
             }
         }
@@ -433,7 +396,7 @@ fn invert4(mut a: [[f64; 4]; 4], min_pivot: f64) -> Option<[[f64; 4]; 4]> {
     }
     for col in 0..4 {
         let piv = (col..4).max_by(|&p, &q| a[p][col].abs().total_cmp(&a[q][col].abs()))?;
-        if !(a[piv][col].abs() > min_pivot) {
+        if a[piv][col].is_nan() || a[piv][col].abs() <= min_pivot {
             return None;
         }
         a.swap(col, piv);
@@ -524,7 +487,7 @@ mod tests {
 
     fn operator(x: &[f64], y: &[f64], radius: f64) -> VoronoiOperator {
         let all: Vec<u32> = (0..x.len() as u32).collect();
-        VoronoiOperator::new(x.len(), x, y, radius, |_| &all, &[])
+        VoronoiOperator::new(x.len(), x, y, radius, |_| &all, x.len())
     }
 
     #[test]
