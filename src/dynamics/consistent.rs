@@ -1,15 +1,18 @@
 //! The consistent scheme (`sph.scheme = "consistent"`, docs/model.md §13): the cells and the
-//! boundary particles on land form one particle set for [`ConsistentOperator`]; every particle
+//! boundary particles on land form one particle set for [`ConsistentOperator`]; every cell
 //! gets the viscous-plastic stress of its own strain rate, and each cell the operator's exact
 //! negative adjoint of those stresses as its force, so the stress conserves momentum and only
 //! dissipates. The same strain rates give the divergence of continuity.
 //!
-//! The boundary particles sit on a square lattice of spacing Δx/2 on land, to a depth of the
-//! kernel's support plus one spacing behind the coast; each carries the Shepard mean of the h
-//! and A of the cells within its support, and a velocity set by [`WallKind`]: zero (no-slip) or
-//! the tangential part of the cells' Shepard mean velocity there (free-slip). Either is linear
-//! in the cells' velocities, and the force on a cell includes the chain rule through it, so the
-//! stress power identity Σ_cells u·f = −Σ_all V σ:ε̇ holds for the whole set.
+//! The boundary particles sit on a square lattice of spacing Δx on land, to a depth of the
+//! kernel's support behind the coast; each carries the velocity of a linear fit to the cells
+//! at its mirror image, reflected by [`WallKind`] and by the contact (held or released). It is
+//! linear in the cells' velocities, and the force on a cell includes the chain rule through
+//! it, so the stress power identity Σ_cells u·f = −Σ V σ:ε̇ holds for the whole set.
+//!
+//! With `sph.gradient = "voronoi"` the cells' strain rates are those of [`VoronoiOperator`]
+//! instead, over the cells and their mirror images across the coast (the walls); the boundary
+//! lattice then serves the hourglass control only.
 
 use kiddo::{ImmutableKdTree, SquaredEuclidean};
 use rayon::prelude::*;

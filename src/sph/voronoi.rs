@@ -1,4 +1,4 @@
-//! The Voronoi strain-rate operator (`sph.gradient = "voronoi"`, docs/model.md §13.9): each
+//! The Voronoi strain-rate operator (`sph.gradient = "voronoi"`, docs/model.md §13.8): each
 //! cell's velocity gradient is the boundary integral of the velocity over its Voronoi polygon
 //! among all particles (cells and boundary particles), clipped to a disc of radius R around it,
 //!
