@@ -31,7 +31,8 @@ pub struct Consistent {
     /// The hourglass control's coefficient (`sph.hourglass`).
     hourglass: f64,
     wall: WallKind,
-    /// The strain-rate operator at the cells, and the Voronoi polygons' clip radius, m.
+    /// The strain-rate operator at the cells, and the Voronoi polygons' clip radius (half the
+    /// support, so every particle that can bound a polygon is a kernel neighbour), m.
     gradient: GradientKind,
     clip: f64,
     /// Boundary particle positions, m.
@@ -123,7 +124,7 @@ impl Consistent {
             hourglass,
             wall,
             gradient,
-            clip: dx.min(0.5 * support),
+            clip: 0.5 * support,
             bx,
             by,
             normal,
@@ -1075,16 +1076,15 @@ kind = "zero"
         }
     }
 
-    /// The Voronoi gradient meets the integration constraint next to no-slip walls: a uniform
+    /// The Voronoi gradient meets the integration constraint next to the walls: a uniform
     /// isotropic stress (the pressure of compact 2-m ice) puts no force on any cell of a
-    /// jittered pack filling a closed box, while the kernel sums leave forces of the order of
-    /// the wind's stress on the cells by the walls. (Free-slip walls still leave up to
-    /// 0.04 N/m² with the Voronoi gradient: docs/measurements.md.)
+    /// jittered pack filling a closed box, for both wall rules, while the kernel sums leave
+    /// forces of the order of the wind's stress on the cells by the walls.
     #[test]
     fn a_uniform_pressure_moves_no_cell_of_a_boxed_pack() {
         let mut seed = 21u64;
         let p = 2.0 * 27_500.0;
-        for wall in [WallKind::NoSlip] {
+        for wall in [WallKind::NoSlip, WallKind::FreeSlip] {
             let mut worst = [0.0f64; 2];
             for (k, grad) in [GradientKind::Kernel, GradientKind::Voronoi]
                 .into_iter()
