@@ -7,8 +7,9 @@ use sphice::simulation::Simulation;
 
 /// A closed box `lx` × `ly` km filled with `dx`-km cells of h = `h` m, A = 1, the consistent
 /// scheme with the implicit solve, a uniform 10 m/s wind along +x, f = 0, the ocean at rest,
-/// no turning angles; `extra` adds TOML lines to `[physics]`.
-fn boxed(lx: f64, ly: f64, dx: f64, h: f64, wall: &str, extra: &str) -> Config {
+/// no turning angles, strain rates by `gradient` (`sph.gradient`); `extra` adds TOML lines to
+/// `[physics]`.
+fn boxed(lx: f64, ly: f64, dx: f64, h: f64, wall: &str, gradient: &str, extra: &str) -> Config {
     let (nx, ny) = ((lx / dx).round() as usize, (ly / dx).round() as usize);
     let toml = format!(
         r#"
@@ -19,6 +20,7 @@ integrator = "implicit"
 [sph]
 scheme = "consistent"
 wall = "{wall}"
+gradient = "{gradient}"
 [physics]
 wind_turning_deg = 0.0
 water_turning_deg = 0.0
@@ -74,9 +76,9 @@ fn run(cfg: Config, days: f64) -> Simulation {
 /// between no-slip walls, without water drag, has η u'' = −τ, so
 /// u(y) = τ y (W − y) / (2η), 7.8 mm/s at the centre. Diffusion sets the approach to it
 /// on the time scale ρ h W²/(π² η) ≈ 10 h; the run lasts 4 days.
-fn poiseuille_error(dx: f64) -> f64 {
+fn poiseuille_error(dx: f64, gradient: &str) -> f64 {
     let extra = "rheology = \"linear-viscous\"\nlinear_zeta = 1e11\nlinear_eta = 1e11\ncw = 0.0";
-    let cfg = boxed(800.0, 200.0, dx, 1.0, "no-slip", extra);
+    let cfg = boxed(800.0, 200.0, dx, 1.0, "no-slip", gradient, extra);
 
     let tau = cfg.physics.rho_air * cfg.physics.cg * 100.0;
     assert!((tau - 0.156).abs() < 1e-12);
@@ -126,16 +128,19 @@ fn energy_closes(sim: &Simulation) {
 
 #[test]
 fn viscous_channel_flow_converges_to_poiseuille() {
-    let coarse = poiseuille_error(25.0);
-    let fine = poiseuille_error(12.5);
-    eprintln!("Poiseuille RMS error: {coarse:.4} at 25 km, {fine:.4} at 12.5 km");
-    // measured: 0.063 at 25 km (8 cells across), 0.0115 at 12.5 km
-    assert!(coarse < 0.08, "25 km: {coarse}");
-    assert!(fine < 0.02, "12.5 km: {fine}");
-    assert!(
-        fine < 0.5 * coarse,
-        "12.5 km {fine} is not better than 25 km {coarse}"
-    );
+    // measured: kernel 0.063 at 25 km (8 cells across), 0.0115 at 12.5 km; Voronoi 0.047,
+    // 0.0094
+    for gradient in ["kernel", "voronoi"] {
+        let coarse = poiseuille_error(25.0, gradient);
+        let fine = poiseuille_error(12.5, gradient);
+        eprintln!("Poiseuille RMS error, {gradient}: {coarse:.4} at 25 km, {fine:.4} at 12.5 km");
+        assert!(coarse < 0.08, "{gradient}, 25 km: {coarse}");
+        assert!(fine < 0.02, "{gradient}, 12.5 km: {fine}");
+        assert!(
+            fine < 0.5 * coarse,
+            "{gradient}: 12.5 km {fine} is not better than 25 km {coarse}"
+        );
+    }
 }
 
 /// A box full of compact 2-m ice at rest under a 10 m/s onshore wind: its strength
@@ -145,19 +150,24 @@ fn viscous_channel_flow_converges_to_poiseuille() {
 #[test]
 fn ice_at_rest_against_a_coast_stays_at_rest() {
     let extra = "pressure = \"replacement\"\np_star = 27500.0\ncw = 0.0055\nrho_ice = 900.0";
-    for wall in ["no-slip", "free-slip"] {
-        let cfg = boxed(250.0, 200.0, 25.0, 2.0, wall, extra);
+    for (wall, gradient) in [
+        ("no-slip", "kernel"),
+        ("free-slip", "kernel"),
+        ("no-slip", "voronoi"),
+        ("free-slip", "voronoi"),
+    ] {
+        let cfg = boxed(250.0, 200.0, 25.0, 2.0, wall, gradient, extra);
         let v0 = 250e3 * 200e3 * 2.0;
         let sim = run(cfg, 2.0);
         let c = &sim.cells;
         let top = (0..c.len())
             .map(|i| c.u[i].hypot(c.v[i]))
             .fold(0.0, f64::max);
-        assert!(top < 1e-3, "{wall}: a cell moves at {top} m/s");
+        assert!(top < 1e-3, "{wall} {gradient}: a cell moves at {top} m/s");
         for i in 0..c.len() {
             assert!(
                 (0.0..250e3).contains(&c.x[i]) && (0.0..200e3).contains(&c.y[i]),
-                "{wall}: cell {} at ({}, {}) left the box",
+                "{wall} {gradient}: cell {} at ({}, {}) left the box",
                 c.id[i],
                 c.x[i],
                 c.y[i]
@@ -166,7 +176,110 @@ fn ice_at_rest_against_a_coast_stays_at_rest() {
         let v = c.volume();
         assert!(
             (v - v0).abs() < 1e-9 * v0,
-            "{wall}: volume {v} against {v0}"
+            "{wall} {gradient}: volume {v} against {v0}"
         );
     }
+}
+
+/// The analytic steady state of the ridging test (`sphice::validate::ridging`) held at rest:
+/// cells laid out on the steady profile, each with the analytic stress σ_xx = −τ s (s from the
+/// upwind edge; kP*h on the ramp) and σ_yy in the plastic ratio of the rheology's uniaxial
+/// compression. With the Voronoi gradient the stress force per area balances the 10 m/s
+/// wind's stress (0.156 N/m²) on the ramp to 1 % (to 3 % where the spacing changes at the
+/// ramp's start), and pushes no cell across the channel. The column at the wall gets half (measured −0.079 N/m²): the wall takes
+/// the cell's own stress, not one extrapolated to the coast. The first two columns at the free
+/// edge share the edge's traction (the free faces' linear continuation couples them). The
+/// kernel sums miss by 40–120 % at the three cells within 31 km of the wall.
+#[test]
+fn the_analytic_ridging_state_balances_the_wind_at_rest() {
+    use sphice::validate::ridging::{Channel, RidgingCase};
+    let cfg = sphice::scenario::read(
+        concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/scenarios/ridging-consistent.toml"
+        ),
+        &["sph.gradient=\"voronoi\"".into()],
+    )
+    .unwrap();
+    let (dx, ny) = (cfg.grid.dx_m, cfg.grid.ny);
+    let mut sim = Simulation::new(cfg).unwrap();
+    let case = RidgingCase::default();
+    let pack = case.steady_pack(
+        &Channel {
+            width_m: 200e3,
+            rows: ny,
+        },
+        dx,
+        600e3 - case.final_length_m(),
+    );
+    let n = pack.x.len();
+    let c = &mut sim.cells;
+    let origin = c.origin[0].clone();
+    c.x = pack.x.clone();
+    c.y = (0..n).map(|i| (i % ny) as f64 * dx + 0.5 * dx).collect();
+    c.u = vec![0.0; n];
+    c.v = vec![0.0; n];
+    c.h = pack.h.clone();
+    c.conc = pack.a.clone();
+    c.area = pack.area.clone();
+    c.id = (0..n as u64).collect();
+    c.origin = vec![origin; n];
+    let c = &sim.cells;
+    let mut state = vec![0.0; 4 * n];
+    for i in 0..n {
+        state[4 * i] = c.x[i];
+        state[4 * i + 1] = c.y[i];
+    }
+    let scheme = sim.dynamics.consistent.as_ref().unwrap();
+    let g = scheme.geometry(&scheme.frame(&c.x, &c.y), c, &state);
+    let compression = sphice::rheology::StrainRate {
+        xx: -1e-6,
+        yy: 0.0,
+        xy: 0.0,
+    };
+    let plastic = sim.dynamics.rheology.stress(compression, 2.0, 1.0);
+    let tau = case.tau_air();
+    let edge = 600e3 - case.final_length_m();
+    let mut stress = vec![sphice::sph::SymTensor::default(); g.operator().len()];
+    for i in 0..n {
+        let sxx = -tau * (c.x[i] - edge);
+        stress[i] = sphice::sph::SymTensor {
+            xx: sxx,
+            yy: sxx * plastic.yy / plastic.xx,
+            xy: 0.0,
+        };
+    }
+    let zero = vec![0.0; n];
+    let f = g.cell_forces(&stress, &g.released(&zero, &zero));
+    let wall_column = c.x.iter().cloned().fold(f64::MIN, f64::max);
+    let edge_column = c.x.iter().cloned().fold(f64::MAX, f64::min);
+    let (mut worst, mut worst_ramp): (f64, f64) = (0.0, 0.0);
+    for i in 0..n {
+        let (fx, fy) = (f[i][0] / c.area[i], f[i][1] / c.area[i]);
+        assert!(
+            fy.abs() < 1e-3 * tau,
+            "cell {i} at ({}, {}): fy {fy}",
+            c.x[i],
+            c.y[i]
+        );
+        if c.x[i] > edge_column + 1.5 * dx && c.x[i] < wall_column - 1.0 {
+            worst = worst.max((fx + tau).abs() / tau);
+            // on the ramp to 1 %; up to 2 % (measured) where the spacing changes from the
+            // undeformed part's 25 km to the ramp's, where the adjoint of an exact gradient
+            // is exact for a linear stress only to first order
+            let ramp = c.h[i] > case.h0_m + 0.05;
+            if ramp {
+                worst_ramp = worst_ramp.max((fx + tau).abs() / tau);
+            }
+            let tol = if ramp { 1e-2 } else { 3e-2 };
+            assert!(
+                (fx + tau).abs() < tol * tau,
+                "cell {i} at ({:.0}, {:.0}), h {:.3}: fx {fx:.4} N/m², the wind {tau:.4}",
+                c.x[i],
+                c.y[i],
+                c.h[i]
+            );
+        }
+    }
+    eprintln!("worst relative force error: {worst:.4}, on the ramp {worst_ramp:.4}");
 }
