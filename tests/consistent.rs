@@ -241,9 +241,9 @@ fn the_analytic_ridging_state_balances_the_wind_at_rest() {
     let tau = case.tau_air();
     let edge = 600e3 - case.final_length_m();
     let mut stress = vec![sphice::sph::SymTensor::default(); g.operator().len()];
-    for i in 0..n {
-        let sxx = -tau * (c.x[i] - edge);
-        stress[i] = sphice::sph::SymTensor {
+    for (s, x) in stress.iter_mut().zip(&c.x) {
+        let sxx = -tau * (x - edge);
+        *s = sphice::sph::SymTensor {
             xx: sxx,
             yy: sxx * plastic.yy / plastic.xx,
             xy: 0.0,
@@ -254,8 +254,8 @@ fn the_analytic_ridging_state_balances_the_wind_at_rest() {
     let wall_column = c.x.iter().cloned().fold(f64::MIN, f64::max);
     let edge_column = c.x.iter().cloned().fold(f64::MAX, f64::min);
     let (mut worst, mut worst_ramp): (f64, f64) = (0.0, 0.0);
-    for i in 0..n {
-        let (fx, fy) = (f[i][0] / c.area[i], f[i][1] / c.area[i]);
+    for (i, f) in f.iter().enumerate() {
+        let (fx, fy) = (f[0] / c.area[i], f[1] / c.area[i]);
         assert!(
             fy.abs() < 1e-3 * tau,
             "cell {i} at ({}, {}): fy {fy}",
