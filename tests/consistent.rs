@@ -187,9 +187,8 @@ fn ice_at_rest_against_a_coast_stays_at_rest() {
 /// compression. With the Voronoi gradient the stress force per area balances the 10 m/s
 /// wind's stress (0.156 N/m²) on the ramp to 1 % (to 3 % where the spacing changes at the
 /// ramp's start), and pushes no cell across the channel. The column at the wall gets half (measured −0.079 N/m²): the wall takes
-/// the cell's own stress, not one extrapolated to the coast. The first two columns at the free
-/// edge share the edge's traction (the free faces' linear continuation couples them). The
-/// kernel sums miss by 40–120 % at the three cells within 31 km of the wall.
+/// the cell's own stress, not one extrapolated to the coast; the column at the free edge
+/// carries the edge's traction. The kernel sums miss by 40–120 % at the three cells within 31 km of the wall.
 #[test]
 fn the_analytic_ridging_state_balances_the_wind_at_rest() {
     use sphice::validate::ridging::{Channel, RidgingCase};
@@ -262,7 +261,7 @@ fn the_analytic_ridging_state_balances_the_wind_at_rest() {
             c.x[i],
             c.y[i]
         );
-        if c.x[i] > edge_column + 1.5 * dx && c.x[i] < wall_column - 1.0 {
+        if c.x[i] > edge_column + 0.5 * dx && c.x[i] < wall_column - 1.0 {
             worst = worst.max((fx + tau).abs() / tau);
             // on the ramp to 1 %; up to 2 % (measured) where the spacing changes from the
             // undeformed part's 25 km to the ramp's, where the adjoint of an exact gradient

@@ -96,18 +96,12 @@ impl Consistent {
             let e: Vec<[f64; 2]> = bx.iter().zip(&by).map(|(&x, &y)| [x, y]).collect();
             ImmutableKdTree::new_from_slice(&e).expect("fewer than 2^32 points")
         });
-        let coast: Vec<[f64; 2]> = basin
-            .coast_x
-            .iter()
-            .zip(&basin.coast_y)
-            .map(|(&x, &y)| [x, y])
-            .collect();
+        let coast = basin.coast_points();
         let next = basin.coast_next.clone();
-        let mut prev = vec![u32::MAX; coast.len()];
+        let prev = basin.coast_prev();
         let mut longest: f64 = 0.0;
         for (i, &j) in next.iter().enumerate() {
             if j != u32::MAX {
-                prev[j as usize] = i as u32;
                 let (a, b) = (coast[i], coast[j as usize]);
                 longest = longest.max((b[0] - a[0]).hypot(b[1] - a[1]));
             }
@@ -927,19 +921,9 @@ fn boundary_lattice(basin: &Basin, origin: [f64; 2], dx: f64, b: f64, depth: f64
     if nc == 0 {
         return vec![];
     }
-    let coast: Vec<[f64; 2]> = basin
-        .coast_x
-        .iter()
-        .zip(&basin.coast_y)
-        .map(|(&x, &y)| [x, y])
-        .collect();
+    let coast = basin.coast_points();
     let nearest = NearestPoint::new(&basin.coast_x, &basin.coast_y);
-    let mut prev = vec![u32::MAX; nc];
-    for (i, &n) in basin.coast_next.iter().enumerate() {
-        if n != u32::MAX {
-            prev[n as usize] = i as u32;
-        }
-    }
+    let prev = basin.coast_prev();
     let (mut lo, mut hi) = ([f64::MAX; 2], [f64::MIN; 2]);
     for c in &coast {
         for d in 0..2 {

@@ -137,16 +137,32 @@ impl Basin {
         self.contains(x, y) && !self.is_land(x, y)
     }
 
-    /// Compute the ocean-pointing unit normal of every coastal point from the directions to its
-    /// neighbours along the coast, choosing the side that is ocean a short step away.
-    pub fn set_normals(&mut self, spacing: f64) {
-        let n = self.n_coast();
-        let mut prev = vec![u32::MAX; n];
+    /// The coastal points as (x, y), m.
+    pub fn coast_points(&self) -> Vec<[f64; 2]> {
+        self.coast_x
+            .iter()
+            .zip(&self.coast_y)
+            .map(|(&x, &y)| [x, y])
+            .collect()
+    }
+
+    /// The previous point along each coastal point's line (`u32::MAX`: none), the inverse of
+    /// `coast_next`.
+    pub fn coast_prev(&self) -> Vec<u32> {
+        let mut prev = vec![u32::MAX; self.n_coast()];
         for (i, &nx) in self.coast_next.iter().enumerate() {
             if nx != u32::MAX {
                 prev[nx as usize] = i as u32;
             }
         }
+        prev
+    }
+
+    /// Compute the ocean-pointing unit normal of every coastal point from the directions to its
+    /// neighbours along the coast, choosing the side that is ocean a short step away.
+    pub fn set_normals(&mut self, spacing: f64) {
+        let n = self.n_coast();
+        let prev = self.coast_prev();
         let p = |i: u32| [self.coast_x[i as usize], self.coast_y[i as usize]];
         let mut normals = Vec::with_capacity(n);
         for (i, &pv) in prev.iter().enumerate() {

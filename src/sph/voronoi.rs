@@ -2,23 +2,20 @@
 //! cell's velocity gradient is the boundary integral of the velocity over its Voronoi polygon
 //! among all particles (cells and boundary particles), clipped to a disc of radius R around it,
 //!
-//!   Ā_i G_i = Σ_faces ℓ_ij [½(u_i + u_j) ⊗ n_ij + (u_j − u_i) ⊗ c_ij / r_ij]
-//!           + Σ_free ℓ_f (u_i + G_i d_f) ⊗ n_f,
+//!   Ā_i G_i = Σ_faces ℓ_ij [½(u_i + u_j) ⊗ n_ij + (u_j − u_i) ⊗ c_ij / r_ij] + Σ_free ℓ_f u_i ⊗ n_f,
 //!
 //! with n_ij = (x_j − x_i)/r_ij, c_ij the face centroid's offset from the pair's midpoint (the
 //! term of Springel 2010, MNRAS 401, 791, that makes the sum exact for linear fields on any
-//! Voronoi polygon), and the free faces (the clip's arcs, where no neighbour bounds the cell)
-//! taking the linear continuation of the cell's own velocity to their centroid d_f from it.
-//! Solved for G_i this is G_i = Σ_k u_k ⊗ β_ik with coefficient vectors β_ik for the cell
-//! itself and its face neighbours: exact for linear fields, also on free faces.
+//! polygon closed by neighbours), and the free faces (the clip's arcs, where no neighbour
+//! bounds the cell) taking the cell's own velocity. So G_i = Σ_k B_ik u_k over the cell and
+//! its face neighbours. Faces with particles from `midpoint_from` on drop the centroid term.
 //!
-//! The force is the exact negative adjoint, f_k = −Σ_i Ā_i σ_i β_ik, so Σ_k u_k·f_k =
+//! The force is the exact negative adjoint, f_k = −Σ_i Ā_i B_ikᵀ σ_i, so Σ_k u_k·f_k =
 //! −Σ_i Ā_i σ_i:ε̇_i. Because the face terms of i and j on their shared face cancel (n_ji =
 //! −n_ij, c_ji = c_ij), a uniform stress puts no force on any cell whose polygon is closed by
 //! neighbours, however irregular the particles: the integration constraint that a kernel sum
 //! meets only approximately (Chen et al. 2001, stabilised conforming nodal integration). Σ_k f_k
-//! = −Σ_i Ā_i σ_i Σ_k β_ik = 0 because each polygon closes (Σ ℓ n = 0), so the forces conserve
-//! momentum.
+//! = 0 because each polygon closes (Σ ℓ n = 0), so the forces conserve momentum.
 
 use rayon::prelude::*;
 
@@ -30,10 +27,6 @@ const DISC_SIDES: usize = 32;
 /// The label of a polygon edge no neighbour bounds.
 const FREE: u32 = u32::MAX;
 
-/// The smallest pivot of the 4×4 system for G_i, relative to Ā_i, with which free faces take the
-/// linear continuation of the cell's velocity (a polygon closed by neighbours has Ā I).
-pub const MIN_CONDITION: f64 = 0.1;
-
 /// A 4×2 map from a velocity to a velocity gradient (∂u/∂x, ∂u/∂y, ∂v/∂x, ∂v/∂y), 1/m.
 type Coef = [[f64; 2]; 4];
 
@@ -44,7 +37,7 @@ pub struct VoronoiOperator {
     cols: usize,
     /// Ā_i, the clipped polygon's area per cell, m².
     area: Vec<f64>,
-    /// Whether cell i's free faces take the linear continuation of its velocity.
+    /// Whether neighbours close cell i's polygon (no free face).
     exact: Vec<bool>,
     /// Cell i's entries are `start[i]..start[i + 1]` of `col` and `coef`: G_i = Σ B_ik u_k.
     start: Vec<usize>,
@@ -133,9 +126,8 @@ impl VoronoiOperator {
         &self.area
     }
 
-    /// Whether cell i is exact for linear fields: its free faces, if any, take the linear
-    /// continuation of its velocity (see [`MIN_CONDITION`]); a polygon closed by neighbours
-    /// always is.
+    /// Whether cell i is exact for linear fields: neighbours (cells or walls) close its
+    /// polygon; a free face takes the cell's own velocity.
     pub fn is_exact(&self, i: usize) -> bool {
         self.exact[i]
     }
@@ -256,10 +248,8 @@ struct Row {
     entries: Vec<(u32, Coef)>,
 }
 
-/// Cell i's polygon area and entries (k, B_ik), k ascending: G_i solves
-/// Ā G − G (K + F) = S (the module docs' sums, with F = Σ_free ℓ d ⊗ n and
-/// K = Σ_faces ℓ (c ⊗ n − n ⊗ c), zero on a closed Voronoi polygon), or, where that system is
-/// near singular, Ā G − G K = S with the free faces taking the cell's own velocity.
+/// Cell i's polygon area and entries (k, B_ik), k ascending: G_i = S/Ā with the module docs'
+/// sums, and whether no free face bounds it.
 fn row(i: usize, x: &[f64], y: &[f64], radius: f64, cand: &[u32], midpoint_from: usize) -> Row {
     let xi = [x[i], y[i]];
     let poly = clipped_cell(
@@ -280,8 +270,7 @@ fn row(i: usize, x: &[f64], y: &[f64], radius: f64, cand: &[u32], midpoint_from:
     // the right-hand side S = Σ_k C_k u_k, and the parts of the system's matrix
     let mut own: Coef = [[0.0; 2]; 4];
     let mut entries: Vec<(u32, Coef)> = vec![];
-    let mut k_mat = [[0.0; 2]; 2];
-    let mut f_mat = [[0.0; 2]; 2];
+    let mut free = false;
     let add_outer = |c: &mut Coef, s: [f64; 2]| {
         for a in 0..2 {
             for b in 0..2 {
@@ -300,21 +289,19 @@ fn row(i: usize, x: &[f64], y: &[f64], radius: f64, cand: &[u32], midpoint_from:
         if label == FREE {
             let nrm = [(q[1] - p[1]) / len, -(q[0] - p[0]) / len];
             add_outer(&mut own, [len * nrm[0], len * nrm[1]]);
-            for a in 0..2 {
-                for b in 0..2 {
-                    f_mat[a][b] += len * f[a] * nrm[b];
-                }
-            }
+            free = true;
             continue;
         }
         let k = label as usize;
         let d = [x[k] - xi[0], y[k] - xi[1]];
         let r = d[0].hypot(d[1]);
         let nrm = [d[0] / r, d[1] / r];
-        // the face centroid's offset from the pair's midpoint: in the sums, except on midpoint
-        // faces; in K always, so that a closed polygon keeps M = Ā I
-        let cg = [f[0] - 0.5 * d[0], f[1] - 0.5 * d[1]];
-        let c = if k >= midpoint_from { [0.0; 2] } else { cg };
+        // the face centroid's offset from the pair's midpoint, except on midpoint faces
+        let c = if k >= midpoint_from {
+            [0.0; 2]
+        } else {
+            [f[0] - 0.5 * d[0], f[1] - 0.5 * d[1]]
+        };
         add_outer(
             &mut own,
             [
@@ -331,49 +318,14 @@ fn row(i: usize, x: &[f64], y: &[f64], radius: f64, cand: &[u32], midpoint_from:
             ],
         );
         entries.push((label, ck));
-        for a in 0..2 {
-            for b in 0..2 {
-                k_mat[a][b] += len * (cg[a] * nrm[b] - nrm[a] * cg[b]);
-            }
-        }
     }
-    // the system's matrix on vec(G) (index 2a + b for ∂u_a/∂x_b)
-    let build = |linear: bool| {
-        let mut l = [[0.0; 4]; 4];
-        for (r, row) in l.iter_mut().enumerate() {
-            row[r] = area;
-        }
-        let x_mat = if linear {
-            [
-                [k_mat[0][0] + f_mat[0][0], k_mat[0][1] + f_mat[0][1]],
-                [k_mat[1][0] + f_mat[1][0], k_mat[1][1] + f_mat[1][1]],
-            ]
-        } else {
-            k_mat
-        };
-        for a in 0..2 {
-            for b in 0..2 {
-                for c in 0..2 {
-                    l[2 * a + b][2 * a + c] -= x_mat[c][b];
-                }
-            }
-        }
-        l
-    };
-    let (inv, exact) = match invert4(build(true), MIN_CONDITION * area) {
-        Some(inv) => (inv, true),
-        None => (
-            invert4(build(false), 0.0).expect("Ā I − K is invertible"),
-            false,
-        ),
-    };
+    // G = S / Ā: exact for linear fields where neighbours close the polygon (there the sum of
+    // the centroid terms is symmetric and Springel's form equals Gauss's)
     let apply = |c: &Coef| {
-        let mut b: Coef = [[0.0; 2]; 4];
-        for r in 0..4 {
-            for s in 0..4 {
-                b[r][0] += inv[r][s] * c[s][0];
-                b[r][1] += inv[r][s] * c[s][1];
-            }
+        let mut b = *c;
+        for r in b.iter_mut() {
+            r[0] /= area;
+            r[1] /= area;
         }
         b
     };
@@ -382,43 +334,9 @@ fn row(i: usize, x: &[f64], y: &[f64], radius: f64, cand: &[u32], midpoint_from:
     out.sort_by_key(|e| e.0);
     Row {
         area,
-        exact,
+        exact: !free,
         entries: out,
     }
-}
-
-/// The inverse of a 4×4 matrix by Gauss–Jordan elimination with partial pivoting, or `None`
-/// when a pivot is at most `min_pivot` in magnitude.
-fn invert4(mut a: [[f64; 4]; 4], min_pivot: f64) -> Option<[[f64; 4]; 4]> {
-    let mut inv = [[0.0; 4]; 4];
-    for (r, row) in inv.iter_mut().enumerate() {
-        row[r] = 1.0;
-    }
-    for col in 0..4 {
-        let piv = (col..4).max_by(|&p, &q| a[p][col].abs().total_cmp(&a[q][col].abs()))?;
-        if a[piv][col].is_nan() || a[piv][col].abs() <= min_pivot {
-            return None;
-        }
-        a.swap(col, piv);
-        inv.swap(col, piv);
-        let d = a[col][col];
-        for c in 0..4 {
-            a[col][c] /= d;
-            inv[col][c] /= d;
-        }
-        for r in 0..4 {
-            if r != col {
-                let f = a[r][col];
-                if f != 0.0 {
-                    for c in 0..4 {
-                        a[r][c] -= f * a[col][c];
-                        inv[r][c] -= f * inv[col][c];
-                    }
-                }
-            }
-        }
-    }
-    Some(inv)
 }
 
 /// The Voronoi polygon of a generator at the origin (coordinates relative to `xi`, returned
@@ -491,7 +409,7 @@ mod tests {
     }
 
     #[test]
-    fn linear_fields_are_exact_on_every_polygon_free_faces_included() {
+    fn linear_fields_are_exact_on_every_closed_polygon() {
         let mut seed = 7;
         let (x, y) = jittered(0.35, &mut seed);
         let op = operator(&x, &y, 1.0);
@@ -512,9 +430,11 @@ mod tests {
                 assert!((got - want).abs() < 1e-12, "particle {i}: {g:?}");
             }
         }
-        // only corners, with neighbour faces in too few directions, may fall back
+        // only the outline's polygons reach the clip disc
         assert!(
-            inexact.iter().all(|i| [0, 11, 132, 143].contains(i)),
+            inexact
+                .iter()
+                .all(|i| i / 12 == 0 || i / 12 == 11 || i % 12 == 0 || i % 12 == 11),
             "{inexact:?}"
         );
     }
