@@ -520,12 +520,12 @@ impl Geometry {
                 su * t[1] - sv * t[0] > 0.0
             })
             .collect();
-        // then the Voronoi walls: released where their cell moves away from the coast
+        // then the Voronoi walls, which always hold: ice leaving the coast diverges at the
+        // wall face, where the plastic law gives it no resistance, and a release rule made
+        // the side walls of the ridging channel flicker between held and released (their
+        // rows flowed toward them at 0.08 m/s and the pack opened)
         if let Some((vor, _)) = &self.vor {
-            out.extend(vor.owner.iter().zip(&vor.normal).map(|(&i, nr)| {
-                let i = i as usize;
-                u[i] * nr[0] + v[i] * nr[1] > 0.0
-            }));
+            out.extend(std::iter::repeat_n(false, vor.owner.len()));
         }
         out
     }
