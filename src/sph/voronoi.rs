@@ -7,10 +7,10 @@
 //! with n_ij = (x_j − x_i)/r_ij, c_ij the face centroid's offset from the pair's midpoint (the
 //! term of Springel 2010, MNRAS 401, 791, that makes the sum exact for linear fields on any
 //! polygon closed by neighbours), and the free faces (the clip's arcs, where no neighbour
-//! bounds the cell) taking the cell's own velocity. So G_i = Σ_k B_ik u_k over the cell and
+//! bounds the cell) taking the cell's own velocity. So G_i = Σ_k u_k ⊗ β_ik over the cell and
 //! its face neighbours. Faces with particles from `midpoint_from` on drop the centroid term.
 //!
-//! The force is the exact negative adjoint, f_k = −Σ_i Ā_i B_ikᵀ σ_i, so Σ_k u_k·f_k =
+//! The force is the exact negative adjoint, f_k = −Σ_i Ā_i σ_i β_ik, so Σ_k u_k·f_k =
 //! −Σ_i Ā_i σ_i:ε̇_i. Because the face terms of i and j on their shared face cancel (n_ji =
 //! −n_ij, c_ji = c_ij), a uniform stress puts no force on any cell whose polygon is closed by
 //! neighbours, however irregular the particles: the integration constraint that a kernel sum
@@ -20,15 +20,13 @@
 use rayon::prelude::*;
 
 use super::SymTensor;
+use super::consistent::add_block;
 
 /// Sides of the polygon that stands for the clip disc.
 const DISC_SIDES: usize = 32;
 
 /// The label of a polygon edge no neighbour bounds.
 const FREE: u32 = u32::MAX;
-
-/// A 4×2 map from a velocity to a velocity gradient (∂u/∂x, ∂u/∂y, ∂v/∂x, ∂v/∂y), 1/m.
-type Coef = [[f64; 2]; 4];
 
 /// The Voronoi operator of `n` cells among cells and boundary particles (see the module docs).
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -39,14 +37,15 @@ pub struct VoronoiOperator {
     area: Vec<f64>,
     /// Whether neighbours close cell i's polygon (no free face).
     exact: Vec<bool>,
-    /// Cell i's entries are `start[i]..start[i + 1]` of `col` and `coef`: G_i = Σ B_ik u_k.
+    /// Cell i's entries are `start[i]..start[i + 1]` of `col` and `coef`: the vectors β_ik of
+    /// G_i = Σ_k u_k ⊗ β_ik, 1/m.
     start: Vec<usize>,
     col: Vec<u32>,
-    coef: Vec<Coef>,
+    coef: Vec<[f64; 2]>,
     /// The transpose: cell k's entries are `t_start[k]..t_start[k + 1]` of `t_row`, `t_coef`.
     t_start: Vec<usize>,
     t_row: Vec<u32>,
-    t_coef: Vec<Coef>,
+    t_coef: Vec<[f64; 2]>,
 }
 
 impl VoronoiOperator {
@@ -98,7 +97,7 @@ impl VoronoiOperator {
         }
         op.t_start = count.clone();
         op.t_row = vec![0; op.col.len()];
-        op.t_coef = vec![[[0.0; 2]; 4]; op.col.len()];
+        op.t_coef = vec![[0.0; 2]; op.col.len()];
         for i in 0..n {
             for p in op.start[i]..op.start[i + 1] {
                 let k = op.col[p] as usize;
@@ -144,10 +143,11 @@ impl VoronoiOperator {
             .map(|i| {
                 let mut g = [0.0; 4];
                 for p in self.start[i]..self.start[i + 1] {
-                    let (k, b) = (self.col[p] as usize, &self.coef[p]);
-                    for (r, g) in g.iter_mut().enumerate() {
-                        *g += b[r][0] * u[k] + b[r][1] * v[k];
-                    }
+                    let (k, b) = (self.col[p] as usize, self.coef[p]);
+                    g[0] += u[k] * b[0];
+                    g[1] += u[k] * b[1];
+                    g[2] += v[k] * b[0];
+                    g[3] += v[k] * b[1];
                 }
                 g
             })
@@ -166,7 +166,7 @@ impl VoronoiOperator {
             .collect()
     }
 
-    /// The force f_k = −Σ_i Ā_i B_ikᵀ σ_i on every cell of the cells' stresses `stress` (N/m),
+    /// The force f_k = −Σ_i Ā_i σ_i β_ik on every cell of the cells' stresses `stress` (N/m),
     /// N: the negative adjoint of [`VoronoiOperator::strain_rates`].
     pub fn forces(&self, stress: &[SymTensor]) -> Vec<[f64; 2]> {
         assert_eq!(stress.len(), self.len(), "one stress per cell");
@@ -176,7 +176,7 @@ impl VoronoiOperator {
                 let mut f = [0.0; 2];
                 for q in self.t_start[k]..self.t_start[k + 1] {
                     let i = self.t_row[q] as usize;
-                    let t = adjoint(&self.t_coef[q], stress[i]);
+                    let t = stress[i].dot(self.t_coef[q]);
                     f[0] -= self.area[i] * t[0];
                     f[1] -= self.area[i] * t[1];
                 }
@@ -193,26 +193,15 @@ impl VoronoiOperator {
         (0..self.cols)
             .into_par_iter()
             .map(|k| {
-                let mut d = [[0.0; 2]; 2];
+                let mut d = SymTensor::default();
                 for q in self.t_start[k]..self.t_start[k + 1] {
                     let i = self.t_row[q] as usize;
-                    let b = &self.t_coef[q];
-                    for c in 0..2 {
-                        let e = SymTensor {
-                            xx: b[0][c],
-                            yy: b[3][c],
-                            xy: 0.5 * (b[1][c] + b[2][c]),
-                        };
-                        let s = super::isotropic_viscous(e, visc[i].0, visc[i].1);
-                        let t = adjoint(b, s);
-                        d[0][c] -= self.area[i] * t[0];
-                        d[1][c] -= self.area[i] * t[1];
-                    }
+                    add_block(&mut d, self.area[i], visc[i], self.t_coef[q]);
                 }
                 SymTensor {
-                    xx: d[0][0],
-                    yy: d[1][1],
-                    xy: 0.5 * (d[0][1] + d[1][0]),
+                    xx: -d.xx,
+                    yy: -d.yy,
+                    xy: -d.xy,
                 }
             })
             .collect()
@@ -229,26 +218,14 @@ impl VoronoiOperator {
     }
 }
 
-/// Bᵀ σ for a symmetric σ paired with the gradient components (xx, xy, yx, yy).
-#[inline]
-fn adjoint(b: &Coef, s: SymTensor) -> [f64; 2] {
-    let v = [s.xx, s.xy, s.xy, s.yy];
-    let mut t = [0.0; 2];
-    for (r, v) in v.iter().enumerate() {
-        t[0] += b[r][0] * v;
-        t[1] += b[r][1] * v;
-    }
-    t
-}
-
 /// One cell's part of [`VoronoiOperator::new`].
 struct Row {
     area: f64,
     exact: bool,
-    entries: Vec<(u32, Coef)>,
+    entries: Vec<(u32, [f64; 2])>,
 }
 
-/// Cell i's polygon area and entries (k, B_ik), k ascending: G_i = S/Ā with the module docs'
+/// Cell i's polygon area and entries (k, β_ik), k ascending: G_i = S/Ā with the module docs'
 /// sums, and whether no free face bounds it.
 fn row(i: usize, x: &[f64], y: &[f64], radius: f64, cand: &[u32], midpoint_from: usize) -> Row {
     let xi = [x[i], y[i]];
@@ -267,17 +244,10 @@ fn row(i: usize, x: &[f64], y: &[f64], radius: f64, cand: &[u32], midpoint_from:
         let (p, q) = (poly[e].0, poly[(e + 1) % m].0);
         area += 0.5 * (p[0] * q[1] - q[0] * p[1]);
     }
-    // the right-hand side S = Σ_k C_k u_k, and the parts of the system's matrix
-    let mut own: Coef = [[0.0; 2]; 4];
-    let mut entries: Vec<(u32, Coef)> = vec![];
+    // S = Σ_k u_k ⊗ s_k: the cell's own vector and one per face neighbour
+    let mut own = [0.0; 2];
+    let mut entries: Vec<(u32, [f64; 2])> = vec![];
     let mut free = false;
-    let add_outer = |c: &mut Coef, s: [f64; 2]| {
-        for a in 0..2 {
-            for b in 0..2 {
-                c[2 * a + b][a] += s[b];
-            }
-        }
-    };
     for e in 0..m {
         let (p, label) = poly[e];
         let q = poly[(e + 1) % m].0;
@@ -288,7 +258,8 @@ fn row(i: usize, x: &[f64], y: &[f64], radius: f64, cand: &[u32], midpoint_from:
         let f = [0.5 * (p[0] + q[0]), 0.5 * (p[1] + q[1])];
         if label == FREE {
             let nrm = [(q[1] - p[1]) / len, -(q[0] - p[0]) / len];
-            add_outer(&mut own, [len * nrm[0], len * nrm[1]]);
+            own[0] += len * nrm[0];
+            own[1] += len * nrm[1];
             free = true;
             continue;
         }
@@ -302,35 +273,21 @@ fn row(i: usize, x: &[f64], y: &[f64], radius: f64, cand: &[u32], midpoint_from:
         } else {
             [f[0] - 0.5 * d[0], f[1] - 0.5 * d[1]]
         };
-        add_outer(
-            &mut own,
-            [
-                len * (0.5 * nrm[0] - c[0] / r),
-                len * (0.5 * nrm[1] - c[1] / r),
-            ],
-        );
-        let mut ck: Coef = [[0.0; 2]; 4];
-        add_outer(
-            &mut ck,
+        own[0] += len * (0.5 * nrm[0] - c[0] / r);
+        own[1] += len * (0.5 * nrm[1] - c[1] / r);
+        entries.push((
+            label,
             [
                 len * (0.5 * nrm[0] + c[0] / r),
                 len * (0.5 * nrm[1] + c[1] / r),
             ],
-        );
-        entries.push((label, ck));
+        ));
     }
     // G = S / Ā: exact for linear fields where neighbours close the polygon (there the sum of
     // the centroid terms is symmetric and Springel's form equals Gauss's)
-    let apply = |c: &Coef| {
-        let mut b = *c;
-        for r in b.iter_mut() {
-            r[0] /= area;
-            r[1] /= area;
-        }
-        b
-    };
-    let mut out: Vec<(u32, Coef)> = entries.iter().map(|(k, c)| (*k, apply(c))).collect();
-    out.push((i as u32, apply(&own)));
+    let apply = |c: [f64; 2]| [c[0] / area, c[1] / area];
+    let mut out: Vec<(u32, [f64; 2])> = entries.iter().map(|&(k, c)| (k, apply(c))).collect();
+    out.push((i as u32, apply(own)));
     out.sort_by_key(|e| e.0);
     Row {
         area,
