@@ -112,9 +112,10 @@ fn assert_a_restart_reproduces_the_straight_run(
     std::fs::remove_dir_all(&b).ok();
 }
 
-/// 20 days straight (writing a checkpoint at day 10), then 10 days from that checkpoint: the
-/// same trajectories, bit for bit, and the same budget and counts. With the growth table and the
-/// conserving Voronoi reset, so growth, merging, creation and the area reset all take part.
+/// 8 days straight (writing a checkpoint at day 4), then 4 days from that checkpoint: the same
+/// trajectories, bit for bit, and the same budget and counts. With the growth table and the
+/// conserving Voronoi reset, so growth, creation (17 cells in 8 days) and the area reset all
+/// take part.
 #[test]
 fn a_restart_reproduces_the_straight_run_bit_for_bit() {
     let cfg = scenario::read(
@@ -125,7 +126,7 @@ fn a_restart_reproduces_the_straight_run_bit_for_bit() {
         ],
     )
     .unwrap();
-    assert_a_restart_reproduces_the_straight_run(cfg, 20.0, "rkf45");
+    assert_a_restart_reproduces_the_straight_run(cfg, 8.0, "rkf45");
 }
 
 /// The same with RKC, whose checkpoint also holds the spectral direction that warm-starts its

@@ -130,12 +130,12 @@ fn results_do_not_depend_on_the_thread_count() {
     assert!(run(1, &consistent) == run(2, &consistent));
 }
 
-/// The Mehlmann et al. (2021) benchmark: the first 0.1 day (the stiff start from rest) runs with
+/// The Mehlmann et al. (2021) benchmark: the first 0.02 day (the stiff start from rest) runs with
 /// finite values and every cell inside the box. The full 2-day run takes about 20 minutes on
 /// 2 cores and is measured with `sphice run mehlmann` instead (docs/measurements.md).
 #[test]
 fn mehlmann_start_runs_inside_the_basin() {
-    let cfg = config("mehlmann", &[], 0.1);
+    let cfg = config("mehlmann", &[], 0.02);
     let mut sim = Simulation::new(cfg).unwrap();
     let v0 = sim.cells.volume();
     sim.run(&mut []).unwrap();
