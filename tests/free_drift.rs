@@ -52,11 +52,12 @@ fn analytic_solution_satisfies_the_balance_to_1e9() {
 }
 
 /// The largest relative speed error and direction error (°) of the central 4 × 4 cells after
-/// the free-drift scenario's run with the given overrides.
-fn central_error(set: &[String]) -> (f64, f64) {
+/// the free-drift scenario's run with the given overrides, against the analytic state of
+/// thickness `h` m.
+fn central_error(set: &[String], h: f64) -> (f64, f64) {
     let cfg = scenario::read("free-drift", set).unwrap();
     let f = coriolis(cfg.geo.plane_lat_deg);
-    let (s, phi) = analytic(&cfg, [10.0, 0.0], f, 1.0);
+    let (s, phi) = analytic(&cfg, [10.0, 0.0], f, h);
     let mut sim = Simulation::new(cfg).unwrap();
     sim.run(&mut []).unwrap();
     // central 4 × 4 cells of the 30 × 30 patch, by initial id (ids are row-major)
@@ -84,7 +85,7 @@ fn central_error(set: &[String]) -> (f64, f64) {
 
 #[test]
 fn free_drift_scenario_reaches_the_analytic_steady_state() {
-    let worst = central_error(&[]);
+    let worst = central_error(&[], 1.0);
     assert!(worst.0 < 0.005, "speed error {} %", 100.0 * worst.0);
     assert!(worst.1 < 0.5, "direction error {}°", worst.1);
 }
@@ -93,10 +94,31 @@ fn free_drift_scenario_reaches_the_analytic_steady_state() {
 /// same steady state: its implicit drag leaves a steady state of F fixed.
 #[test]
 fn ros2_at_a_loose_tolerance_reaches_the_analytic_steady_state() {
-    let worst = central_error(&[
-        "time.integrator=\"ros2\"".into(),
-        "time.tol_velocity_ms=0.01".into(),
-    ]);
+    let worst = central_error(
+        &[
+            "time.integrator=\"ros2\"".into(),
+            "time.tol_velocity_ms=0.01".into(),
+        ],
+        1.0,
+    );
     assert!(worst.0 < 0.005, "speed error {} %", 100.0 * worst.0);
     assert!(worst.1 < 0.5, "direction error {}°", worst.1);
+}
+
+/// `physics.drag_area = "ice"` puts the air and water stresses on the ice-covered fraction A of
+/// a cell: 0 = −i f ρ_i h U + A (τ_a + τ_w), the free drift of ice h/A thick. At A = 0.5 and
+/// h = 1 m the pack drifts as 2-m ice does; with `"cell"` (the paper's) as 1-m ice.
+#[test]
+fn drag_on_the_ice_fraction_drifts_as_the_ice_thickness() {
+    let set = |area: &str| {
+        vec![
+            "ice.a=0.5".to_string(),
+            format!("physics.drag_area=\"{area}\""),
+        ]
+    };
+    for (area, h) in [("ice", 2.0), ("cell", 1.0)] {
+        let worst = central_error(&set(area), h);
+        assert!(worst.0 < 0.005, "{area}: speed error {} %", 100.0 * worst.0);
+        assert!(worst.1 < 0.5, "{area}: direction error {}°", worst.1);
+    }
 }

@@ -5,6 +5,7 @@
 mod common;
 
 use common::{clean, config, run_into, scratch};
+use sphice::forcing::DragArea;
 use sphice::scenario;
 use sphice::simulation::Simulation;
 
@@ -235,5 +236,11 @@ fn ridging_consistent_differs_only_in_the_scheme() {
     consistent.time = paper.time.clone();
     // the coastal force's reach follows the scheme (a penetration force only)
     consistent.physics.coast_force_rcut_m = paper.physics.coast_force_rcut_m;
+    // and so does the area the drag acts on
+    assert_eq!(
+        (paper.physics.drag_area, consistent.physics.drag_area),
+        (Some(DragArea::Cell), Some(DragArea::Ice))
+    );
+    consistent.physics.drag_area = paper.physics.drag_area;
     assert_eq!(consistent, paper);
 }

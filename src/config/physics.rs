@@ -3,6 +3,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::forcing::DragArea;
 use crate::geo::{CoastDistanceKind, CoriolisKind};
 use crate::rheology::{self, PressureKind, Rheology, RheologyKind, ViscousPlastic};
 
@@ -64,6 +65,10 @@ pub struct PhysicsConfig {
     pub coast_h_m: f64,
     /// Compactness of coastal points **[choice]** 1.
     pub coast_a: f64,
+    /// The area the air and water stresses act on: the whole cell (`"cell"`, the paper's and
+    /// Hibler 1979's) or its ice-covered fraction A (`"ice"`, CICE's); the default follows
+    /// `sph.scheme` (docs/model.md §4.3).
+    pub drag_area: Option<DragArea>,
 }
 
 impl Default for PhysicsConfig {
@@ -96,6 +101,7 @@ impl Default for PhysicsConfig {
             coast_distance: CoastDistanceKind::NearestPoint,
             coast_h_m: 10.0,
             coast_a: 1.0,
+            drag_area: None,
         }
     }
 }

@@ -30,6 +30,13 @@ impl Config {
         self.sph.smooth_velocity.get_or_insert(!consistent);
         self.sph.smooth_ice.get_or_insert(!consistent);
         fill(&mut self.sph.smoothing_length_m, dx);
+        // open water inside a cell catches no wind in the consistent scheme: a cell that takes
+        // up the lead opening at a coast would otherwise pass that wind on to the pack
+        self.physics.drag_area.get_or_insert(if consistent {
+            crate::forcing::DragArea::Ice
+        } else {
+            crate::forcing::DragArea::Cell
+        });
         let l = self.sph.length_scale_m.expect("just filled");
         fill(&mut self.sph.advect_length_m, l);
         fill(&mut self.domain.coast_spacing_m, 0.25 * dx);

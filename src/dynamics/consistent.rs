@@ -21,9 +21,14 @@ use crate::cells::Cells;
 use crate::geo::Basin;
 use crate::rheology::{Rheology, StrainRate, Viscosities};
 use crate::sph::{
-    ConsistentOperator, GradientKind, Kernel, NearestPoint, SymTensor, VoronoiOperator, WallKind,
-    Wendland,
+    ConsistentOperator, GradientKind, Kernel, NearestPoint, SymTensor, VoronoiOperator,
+    WallContact, WallKind, Wendland,
 };
+
+/// A cell touches a Voronoi wall when its image is at most this many times its spacing away
+/// (docs/model.md §13.8): a lattice against the coast has 1, and the 5 % keep a pack at rest
+/// against it touching it.
+const CONTACT: f64 = 1.05;
 
 /// The consistent scheme's fixed parts: kernel, wall rule and boundary particles.
 pub struct Consistent {
@@ -35,6 +40,8 @@ pub struct Consistent {
     /// support, so every particle that can bound a polygon is a kernel neighbour), m.
     gradient: GradientKind,
     clip: f64,
+    /// When a cell touches a coast (Voronoi walls).
+    contact: WallContact,
     /// Boundary particle positions, m.
     bx: Vec<f64>,
     by: Vec<f64>,
@@ -74,6 +81,12 @@ pub struct Evaluated {
 }
 
 impl Consistent {
+    /// The same scheme with the Voronoi walls' contact rule `contact`.
+    pub fn with_contact(mut self, contact: WallContact) -> Self {
+        self.contact = contact;
+        self
+    }
+
     /// The scheme for a basin: Wendland support `support` (m), lattice origin (`x0`, `y0`) of
     /// the cells (m) and their spacing `dx` (m), wall rule `wall`.
     pub fn new(
@@ -118,6 +131,7 @@ impl Consistent {
             hourglass,
             wall,
             gradient,
+            contact: WallContact::default(),
             clip: 0.5 * support,
             bx,
             by,
@@ -241,7 +255,7 @@ impl Consistent {
         let h = cells.h.clone();
         let a = cells.conc.clone();
         let vor = (self.gradient == GradientKind::Voronoi).then(|| {
-            let input = self.voronoi_input(&x, &y, n, &op);
+            let input = self.voronoi_input(&x, &y, n, &cells.area, &op);
             // no-slip walls: the face takes ½(u_i + u_w), zero where the wall holds
             let midpoint_from = match self.wall {
                 WallKind::NoSlip => n,
@@ -272,15 +286,20 @@ impl Consistent {
     }
 
     /// The Voronoi walls of the cells at (`x`, `y`) (the first `n` of the particles): each
-    /// cell's mirror image across every coast segment within the clip radius whose nearest
-    /// point to the cell lies inside the segment, and its point reflection through every coast
-    /// point within the clip radius that is nearest point of neither segment there (a
-    /// corner); and, per cell, the cells and walls that can bound its polygon.
+    /// cell's mirror image across every coast segment it touches whose nearest point to the
+    /// cell lies inside the segment, and its point reflection through every coast point it
+    /// touches that is nearest point of neither segment there (a corner); and, per cell, the
+    /// cells and walls that can bound its polygon. A cell touches a wall at distance d along
+    /// the normal ν when its image is not much farther than its spacing:
+    /// 2d ≤ [`CONTACT`] · max(√a_i, min_j (x_j − x_i)·ν) over the kernel neighbours within 60°
+    /// of ν (the clip radius without any), so a cell meets a coast about when its ice does, and
+    /// leaves it when the ice does.
     fn voronoi_input(
         &self,
         x: &[f64],
         y: &[f64],
         n: usize,
+        area: &[f64],
         op: &ConsistentOperator,
     ) -> VoronoiInput {
         let r = self.clip;
@@ -301,6 +320,24 @@ impl Consistent {
                     .collect();
                 near.sort_unstable();
                 let mut out = vec![];
+                // the spacing behind cell i seen from a wall along the unit normal ν
+                let behind = |nu: [f64; 2]| -> f64 {
+                    op.neighbours(i)
+                        .iter()
+                        .map(|&j| j as usize)
+                        .filter(|&j| j < n && j != i)
+                        .filter_map(|j| {
+                            let d = [x[j] - p[0], y[j] - p[1]];
+                            let q = d[0] * nu[0] + d[1] * nu[1];
+                            (q > 0.0 && 2.0 * q >= d[0].hypot(d[1])).then_some(q)
+                        })
+                        .fold(r, f64::min)
+                        .max(area[i].sqrt())
+                };
+                let touches = |dist: f64, nu: [f64; 2]| match self.contact {
+                    WallContact::Clip => true,
+                    WallContact::Spacing => 2.0 * dist <= CONTACT * behind(nu),
+                };
                 // the foot of p on the segment from point a to next[a]: (t, foot)
                 let foot = |a: usize| -> Option<(f64, [f64; 2])> {
                     let b = self.next[a];
@@ -323,7 +360,8 @@ impl Consistent {
                     {
                         let d = [p[0] - f[0], p[1] - f[1]];
                         let dist = d[0].hypot(d[1]);
-                        if dist > 0.0 && dist < r {
+                        let nu = [d[0] / dist, d[1] / dist];
+                        if dist > 0.0 && dist < r && touches(dist, nu) {
                             out.push(Wall {
                                 at: [f[0] - d[0], f[1] - d[1]],
                                 normal: [d[0] / dist, d[1] / dist],
@@ -343,7 +381,7 @@ impl Consistent {
                         let q = self.prev[a];
                         q == u32::MAX || foot(q as usize).is_none_or(|(t, _)| t > 1.0)
                     };
-                    if after && before {
+                    if after && before && touches(dist, [d[0] / dist, d[1] / dist]) {
                         out.push(Wall {
                             at: [c[0] - d[0], c[1] - d[1]],
                             normal: [d[0] / dist, d[1] / dist],

@@ -36,8 +36,9 @@ struct CellConst {
     pull: [f64; 2],
     /// Nudging rate × m, kg/m²/s.
     nudge: f64,
-    /// The ocean's velocity, m/s.
+    /// The ocean's velocity, m/s, and the factor on the water stress (`physics.drag_area`).
     uw: [f64; 2],
+    drag_weight: f64,
     /// Coriolis parameter, 1/s.
     f: f64,
     /// Velocity at the step's start.
@@ -126,6 +127,9 @@ fn dot(a: &[[f64; 2]], b: &[[f64; 2]]) -> f64 {
         .map(|(a, b)| a[0] * b[0] + a[1] * b[1])
         .sum()
 }
+
+/// Most halvings of one Picard update.
+const MAX_BACKTRACKS: usize = 4;
 
 fn rms(a: &[[f64; 2]]) -> f64 {
     (dot(a, a) / a.len().max(1) as f64).sqrt()
@@ -225,7 +229,7 @@ impl CellSystem<'_> {
             e.wind_j += dot(k.air);
             e.coast_j += dot(k.coast);
             e.nudging_j += dot([k.pull[0] - k.nudge * ui[0], k.pull[1] - k.nudge * ui[1]]);
-            e.water_drag_j += dot(water_stress(p, k.uw, ui));
+            e.water_drag_j += k.drag_weight * dot(water_stress(p, k.uw, ui));
             let mass = k.m * vol[i];
             let du = [ui[0] - k.u0[0], ui[1] - k.u0[1]];
             e.kinetic_change_j += 0.5
@@ -257,7 +261,8 @@ impl CellSystem<'_> {
             .map(|i| {
                 let s = &y[4 * i..4 * i + 4];
                 let m = p.rho_ice * self.cells.h[i].max(p.h_min);
-                let tm = d.forcing_terms(t1, [s[0], s[1]], [s[2], s[3]], self.near_coast(i, y));
+                let a = self.cells.conc[i];
+                let tm = d.forcing_terms(t1, [s[0], s[1]], [s[2], s[3]], a, self.near_coast(i, y));
                 let (nudge, target) = match self.nudge.get(i) {
                     Some(nu) => (m * nu.rate, nu.target),
                     None => (0.0, [0.0; 2]),
@@ -270,6 +275,7 @@ impl CellSystem<'_> {
                     pull: [nudge * target[0], nudge * target[1]],
                     nudge,
                     uw: d.ocean.at(t1, s[0], s[1]),
+                    drag_weight: p.drag_area.weight(a),
                     f: tm.f,
                     u0: [s[2], s[3]],
                 }
@@ -294,6 +300,10 @@ impl CellSystem<'_> {
         };
         let mut report = ImplicitReport::default();
         let rheology = d.rheology.as_ref();
+        // the last iterate a solve started from, and its residual: a Picard update that raises
+        // the residual is halved back toward it (a backtracking line search along the update)
+        let mut last: Option<(Vec<[f64; 2]>, f64)> = None;
+        let mut backtracks = 0;
         loop {
             // linearise at u
             let (uu, vv) = components(&u);
@@ -324,7 +334,8 @@ impl CellSystem<'_> {
                 let k = &cells[i];
                 // τ_w(u) ≈ τ_w(uᵏ) − J (u − uᵏ), J = −∂τ_w/∂u
                 let tw = water_stress(p, k.uw, u[i]);
-                let j = drag_matrix(p, k.uw, u[i], p.water_drag);
+                let tw = [k.drag_weight * tw[0], k.drag_weight * tw[1]];
+                let j = drag_matrix(p, k.uw, u[i], k.drag_weight * p.water_drag);
                 let ju = [
                     j[0][0] * u[i][0] + j[0][1] * u[i][1],
                     j[1][0] * u[i][0] + j[1][1] * u[i][1],
@@ -375,6 +386,19 @@ impl CellSystem<'_> {
                     ),
                 });
             }
+            if let Some((prev, r_prev)) = &last
+                && r > *r_prev
+                && backtracks < MAX_BACKTRACKS
+            {
+                backtracks += 1;
+                report.backtracks += 1;
+                for (ui, pi) in u.iter_mut().zip(prev) {
+                    ui[0] = 0.5 * (ui[0] + pi[0]);
+                    ui[1] = 0.5 * (ui[1] + pi[1]);
+                }
+                continue;
+            }
+            backtracks = 0;
             // at least one solve: a state near its steady one has a small residual at the start
             // velocity, and accepting it unchanged would stall the approach
             if r <= settings.picard_tol && report.outer > 0 {
@@ -399,6 +423,7 @@ impl CellSystem<'_> {
                     ),
                 });
             }
+            last = Some((u.clone(), r));
             let tol = settings.krylov_tol * r * reference;
             let (its, apps) = bicgstab(&lin, &mut u, tol, settings.krylov_max);
             report.outer += 1;

@@ -56,6 +56,8 @@ pub struct MomentumParams {
     pub coast_rcut: f64,
     /// Distance to the coast for the force.
     pub coast_distance: CoastDistanceKind,
+    /// The area the air and water stresses act on.
+    pub drag_area: DragArea,
     /// Stress-point offset d, m.
     pub stress_offset: f64,
     /// Reference velocity at stress points.
@@ -107,6 +109,7 @@ impl MomentumParams {
             coast_rmin: p.coast_force_rmin_m.expect("resolved"),
             coast_rcut: p.coast_force_rcut_m.expect("resolved"),
             coast_distance: p.coast_distance,
+            drag_area: p.drag_area.expect("resolved"),
             stress_offset: cfg.domain.stress_offset_m.expect("resolved"),
             stress_ref: cfg.sph.stress_ref,
             advect: cfg.sph.advect,
@@ -128,6 +131,8 @@ impl MomentumParams {
         }
     }
 }
+
+pub use crate::forcing::DragArea;
 
 /// Air stress τ_a = ρ_a C_g |U_g| R(α) U_g, N/m².
 pub fn air_stress(p: &MomentumParams, ug: [f64; 2]) -> [f64; 2] {
@@ -392,6 +397,7 @@ impl Dynamics {
                 [cfg.grid.x0_m, cfg.grid.y0_m],
                 cfg.grid.dx_m,
             )
+            .with_contact(cfg.sph.wall_contact)
         });
         Dynamics {
             params,
@@ -609,7 +615,7 @@ impl Dynamics {
     ) -> (Terms, Option<[StressPointSums; 4]>) {
         let p = &self.params;
         let (xi, yi, ui, vi) = (pts.x[i], pts.y[i], pts.u[i], pts.v[i]);
-        let mut out = self.forcing_terms(t, [xi, yi], [ui, vi], near_coast);
+        let mut out = self.forcing_terms(t, [xi, yi], [ui, vi], pts.conc[i], near_coast);
         let (mut fused, mut sums) = (None, None);
         if self.rheology.has_stress() {
             let (sm, adv) = self.stress_sums(xi, yi, nb, pts);
@@ -839,14 +845,27 @@ impl Dynamics {
 }
 
 impl Dynamics {
-    /// The terms of a cell at (`x`, `y`) with velocity `u` at time `t` that do not come from
-    /// the internal stress: air and water stress, the coastal force (only where `near_coast`)
-    /// and f; the stress divergence and the advecting velocity are left at zero.
-    pub fn forcing_terms(&self, t: f64, [x, y]: [f64; 2], u: [f64; 2], near_coast: bool) -> Terms {
+    /// The terms of a cell at (`x`, `y`) with velocity `u` and compactness `a` at time `t`
+    /// that do not come from the internal stress: air and water stress, the coastal force
+    /// (only where `near_coast`) and f; the stress divergence and the advecting velocity are
+    /// left at zero.
+    pub fn forcing_terms(
+        &self,
+        t: f64,
+        [x, y]: [f64; 2],
+        u: [f64; 2],
+        a: f64,
+        near_coast: bool,
+    ) -> Terms {
         let p = &self.params;
+        let w = p.drag_area.weight(a);
+        let (air, water) = (
+            air_stress(p, self.wind.at(t, x, y)),
+            water_stress(p, self.ocean.at(t, x, y), u),
+        );
         Terms {
-            air: air_stress(p, self.wind.at(t, x, y)),
-            water: water_stress(p, self.ocean.at(t, x, y), u),
+            air: [w * air[0], w * air[1]],
+            water: [w * water[0], w * water[1]],
             coast: if near_coast {
                 self.coast_force(x, y)
             } else {
@@ -891,20 +910,29 @@ impl Dynamics {
         let tm = Terms {
             stress_div: [force[0] / a, force[1] / a],
             advect: u,
-            ..self.forcing_terms(t, [s[0], s[1]], u, near_coast)
+            ..self.forcing_terms(t, [s[0], s[1]], u, cells.conc[i], near_coast)
         };
         self.derivative_from_terms(&tm, u, cells.h[i])
     }
 
-    /// ∂(du/dt, dv/dt)/∂t of a cell at (x, y) with velocity `u` and thickness `h`: the
+    /// ∂(du/dt, dv/dt)/∂t of a cell at (x, y) with velocity `u`, thickness `h` and
+    /// compactness `a`: the
     /// tendency of the wind and water stresses as the forcing fields change in time, by a
     /// forward difference over 60 s (exact within a piece of the fields' piecewise-linear
     /// time interpolation). A steady field ([`VectorField::is_steady`]) adds nothing and is
     /// not evaluated.
-    pub fn forcing_tendency(&self, t: f64, x: f64, y: f64, u: [f64; 2], h: f64) -> [f64; 2] {
+    pub fn forcing_tendency(
+        &self,
+        t: f64,
+        [x, y]: [f64; 2],
+        u: [f64; 2],
+        h: f64,
+        a: f64,
+    ) -> [f64; 2] {
         const DT: f64 = 60.0;
         let p = &self.params;
         let m = p.rho_ice * h.max(p.h_min);
+        let w = p.drag_area.weight(a);
         let mut df = [0.0; 2];
         let mut add = |f0: [f64; 2], f1: [f64; 2]| {
             df[0] += f1[0] - f0[0];
@@ -918,11 +946,11 @@ impl Dynamics {
             let water = |t: f64| water_stress(p, self.ocean.at(t, x, y), u);
             add(water(t), water(t + DT));
         }
-        [df[0] / (m * DT), df[1] / (m * DT)]
+        [w * df[0] / (m * DT), w * df[1] / (m * DT)]
     }
 
     /// The stiff, cell-local part of ∂(du/dt, dv/dt)/∂(u, v) of a cell at (x, y) with velocity
-    /// `u` and thickness `h` at time `t`: the linearised water drag,
+    /// `u`, thickness `h` and compactness `a` at time `t`: the linearised water drag,
     /// `[[∂u̇/∂u, ∂u̇/∂v], [∂v̇/∂u, ∂v̇/∂v]]`. With τ_w = k |Δ| R(β) Δ, Δ = U_w − u,
     /// ∂τ_w/∂u = −k R(β) (|Δ| I + Δ Δᵀ/|Δ|). Left out, and so explicit in
     /// [`crate::integrate::ros2`] (which keeps its order with any such approximation): the
@@ -936,10 +964,12 @@ impl Dynamics {
         y: f64,
         u: [f64; 2],
         h: f64,
+        a: f64,
     ) -> [[f64; 2]; 2] {
         let p = &self.params;
         let m = p.rho_ice * h.max(p.h_min);
-        drag_matrix(p, self.ocean.at(t, x, y), u, -p.water_drag / m)
+        let w = p.drag_area.weight(a);
+        drag_matrix(p, self.ocean.at(t, x, y), u, -w * p.water_drag / m)
     }
 }
 
@@ -1053,9 +1083,14 @@ impl<'a> CellSystem<'a> {
     /// anti-dissipative block would bring W = I − γhJ toward singular).
     fn block(&self, t: f64, i: usize, y: &[f64], js: Option<[[f64; 2]; 2]>) -> Block2 {
         let s = &y[4 * i..4 * i + 4];
-        let mut j =
-            self.dynamics
-                .local_velocity_jacobian(t, s[0], s[1], [s[2], s[3]], self.cells.h[i]);
+        let mut j = self.dynamics.local_velocity_jacobian(
+            t,
+            s[0],
+            s[1],
+            [s[2], s[3]],
+            self.cells.h[i],
+            self.cells.conc[i],
+        );
         if let Some(n) = self.nudge.get(i) {
             j[0][0] -= n.rate;
             j[1][1] -= n.rate;
@@ -1187,7 +1222,8 @@ impl OdeSystem for CellSystem<'_> {
         }
         ft.par_chunks_mut(4).enumerate().for_each(|(i, out)| {
             let s = &y[4 * i..4 * i + 4];
-            let d = dynamics.forcing_tendency(t, s[0], s[1], [s[2], s[3]], cells.h[i]);
+            let d =
+                dynamics.forcing_tendency(t, [s[0], s[1]], [s[2], s[3]], cells.h[i], cells.conc[i]);
             out.copy_from_slice(&[0.0, 0.0, d[0], d[1]]);
         });
         true
@@ -1335,7 +1371,7 @@ mod tests {
             [w[0] / m, w[1] / m]
         };
         for u in [[0.13, -0.07], [-0.02, 0.31], [0.0, 1e-3]] {
-            let j = d.local_velocity_jacobian(t, x, y, u, h);
+            let j = d.local_velocity_jacobian(t, x, y, u, h, 1.0);
             let e = 1e-7;
             for c in 0..2 {
                 let (mut up, mut um) = (u, u);
@@ -1655,7 +1691,14 @@ kind = "zero"
         assert_eq!(b1, b2);
         let drag_only = |k: usize| {
             let s = &y[4 * k..4 * k + 4];
-            d.local_velocity_jacobian(0.0, s[0], s[1], [s[2], s[3]], sys.cells.h[k])
+            d.local_velocity_jacobian(
+                0.0,
+                s[0],
+                s[1],
+                [s[2], s[3]],
+                sys.cells.h[k],
+                sys.cells.conc[k],
+            )
         };
         let with_stress = (0..b1.len()).filter(|&k| b1[k].j != drag_only(k)).count();
         assert!(with_stress > b1.len() / 2, "{with_stress} of {}", b1.len());

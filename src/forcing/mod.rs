@@ -18,7 +18,7 @@ mod options;
 pub mod slp;
 
 pub use options::{
-    DEFAULT_SLP_MIN_BUOYS, DEFAULT_SLP_SMOOTHING, ForcingConfig, NETCDF_WIND_DRAG,
+    DEFAULT_SLP_MIN_BUOYS, DEFAULT_SLP_SMOOTHING, DragArea, ForcingConfig, NETCDF_WIND_DRAG,
     NETCDF_WIND_TURNING_DEG, VectorFieldConfig,
 };
 

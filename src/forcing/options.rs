@@ -245,3 +245,25 @@ impl VectorFieldConfig {
         Ok(())
     }
 }
+
+/// The area the air and water stresses act on (`physics.drag_area`, docs/model.md §4.3).
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
+pub enum DragArea {
+    /// The whole cell, open water included (the paper's eq 8–9 and Hibler 1979): the default
+    /// of `sph.scheme = "lindsay-stern"`.
+    Cell,
+    /// The ice-covered fraction A of the cell (CICE's a_i factor): the default of
+    /// `sph.scheme = "consistent"`. Free drift is unchanged, since both stresses scale alike.
+    Ice,
+}
+
+impl DragArea {
+    /// The factor on τ_a and τ_w of a cell of compactness `a`.
+    pub fn weight(self, a: f64) -> f64 {
+        match self {
+            DragArea::Cell => 1.0,
+            DragArea::Ice => a,
+        }
+    }
+}

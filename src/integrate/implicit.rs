@@ -16,6 +16,8 @@ pub struct ImplicitReport {
     pub applications: u64,
     /// The final nonlinear residual relative to its reference.
     pub residual: f64,
+    /// Picard updates halved because they raised the residual.
+    pub backtracks: u64,
 }
 
 /// Why an implicit step's solve failed.

@@ -706,6 +706,9 @@ pub struct StepStats {
     /// Linear-solver iterations of the implicit solve.
     #[serde(default)]
     pub linear_iterations: u64,
+    /// Picard updates of the implicit solve halved because they raised the residual.
+    #[serde(default)]
+    pub backtracks: u64,
     /// The largest final residual of an accepted implicit step (relative).
     #[serde(default)]
     pub worst_residual: f64,
@@ -716,6 +719,7 @@ impl StepStats {
     pub fn count_implicit(&mut self, r: &ImplicitReport, accepted: bool) {
         self.outer_iterations += r.outer;
         self.linear_iterations += r.linear;
+        self.backtracks += r.backtracks;
         self.rhs_evals += r.applications;
         if accepted {
             self.worst_residual = self.worst_residual.max(r.residual);
@@ -740,6 +744,7 @@ impl StepStats {
         self.substeps.extend_from_slice(&other.substeps);
         self.outer_iterations += other.outer_iterations;
         self.linear_iterations += other.linear_iterations;
+        self.backtracks += other.backtracks;
         self.worst_residual = self.worst_residual.max(other.worst_residual);
         for (class, &n) in other.limiting.iter().enumerate() {
             self.count_limiting(class, n);

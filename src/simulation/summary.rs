@@ -45,6 +45,8 @@ pub struct ImplicitSummary {
     pub outer_iterations: u64,
     /// Linear-solver (BiCGSTAB) iterations.
     pub linear_iterations: u64,
+    /// Picard updates halved because they raised the residual.
+    pub backtracks: u64,
     /// The largest final residual of a step, relative to the RMS wind stress.
     pub worst_residual: f64,
 }
@@ -186,6 +188,7 @@ impl RunSummary {
             implicit: (sim.stats.outer_iterations > 0).then_some(ImplicitSummary {
                 outer_iterations: sim.stats.outer_iterations,
                 linear_iterations: sim.stats.linear_iterations,
+                backtracks: sim.stats.backtracks,
                 worst_residual: sim.stats.worst_residual,
             }),
             energy_budget: sim

@@ -19,7 +19,7 @@ pub use consistent::{
 };
 pub use options::{
     AdvectKind, GradientKind, IceSmoothing, KernelKind, Scheme, SphConfig, StressInterpolation,
-    StressRefKind, WallKind,
+    StressRefKind, WallContact, WallKind,
 };
 pub use voronoi::VoronoiOperator;
 pub use wendland::Wendland;

@@ -99,6 +99,19 @@ pub enum GradientKind {
     Voronoi,
 }
 
+/// When a cell touches a coast under the Voronoi gradient (docs/model.md §13.8).
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum WallContact {
+    /// Within the polygons' clip radius r_s/2 of it.
+    #[default]
+    Clip,
+    /// When its image is no farther than 1.05 times its spacing: when its ice reaches the
+    /// coast. The ridging ramp is within 2.3 %, but a cell moved off a coast by more than 5 %
+    /// of its spacing lets go of it, so a jittered pack in a box is not held.
+    Spacing,
+}
+
 /// SPH operator settings (docs/model.md §2).
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
@@ -111,6 +124,8 @@ pub struct SphConfig {
     pub wall: WallKind,
     /// The consistent scheme's strain-rate operator **[choice]**.
     pub gradient: GradientKind,
+    /// When a cell touches a coast under the Voronoi gradient **[choice]**.
+    pub wall_contact: WallContact,
     /// The consistent scheme's hourglass control c: the pairwise damping, at c times the
     /// local shear viscosity, of the velocity differences the gradients do not explain
     /// (docs/model.md §13.3) **[choice]** 1.
@@ -175,6 +190,7 @@ impl Default for SphConfig {
             support_m: None,
             wall: WallKind::default(),
             gradient: GradientKind::default(),
+            wall_contact: WallContact::default(),
             hourglass: 1.0,
             kernel: KernelKind::Gaussian,
             length_scale_m: None,

@@ -43,16 +43,20 @@
 //! The run's cells lie in a channel of width W with `rows` cells across it
 //! ([`Channel`]); a cell of area a_i spans δ_i = a_i · rows/W along the channel.
 //!
-//! - **Upwind edge** as the model places it: x_e = min_i (x_i − δ_i/2). Each cell's distance
-//!   from it is s_i = x_i − x_e, taken at the cell's centre.
+//! - **Upwind edge** of the ice as the model places it: x_e = min_i (x_i + δ_i/2 − A_i δ_i).
+//!   A cell with A_i < 1 holds open water as well as ice: at the upwind edge that is the lead
+//!   opening between the ice and the upwind wall, so its ice lies on the downwind part of its
+//!   span (for A_i = 1 the edge is x_i − δ_i/2). Each cell's distance from it is s_i = x_i − x_e,
+//!   taken at the cell's centre.
 //! - **Ramp error**: over the cells with ℓ < s_i ≤ L_f (the ramp, by cell centre), the rms of
 //!   h_i/h̄_i − 1, where h̄_i = [V(s_i + δ_i/2) − V(s_i − δ_i/2)]/δ_i is the analytic profile's
 //!   mean over the cell's own span (a cell's h is a mean over its area; V is flat beyond L_f).
 //!   NaN without ramp cells. Cells with s_i > L_f, where the steady state has no ice, are
 //!   counted apart.
-//! - **Length** of the ice: Σ a_i/W from the areas, and max(x_i + δ_i/2) − x_e from the
+//! - **Length** of the ice: Σ A_i a_i/W from the ice areas, and max(x_i + δ_i/2) − x_e from the
 //!   positions.
-//! - **Undeformed part** (cells with s_i ≤ ℓ): the area-weighted means Σ a_i h_i/Σ a_i and
+//! - **Undeformed part** (cells with s_i ≤ ℓ): the thickness of its ice Σ a_i h_i/Σ a_i A_i
+//!   (h₀ if undeformed, whatever open water the cells hold) and the area-weighted compactness
 //!   Σ a_i A_i/Σ a_i (NaN without such cells).
 //! - **Largest speed** max_i √(u_i² + v_i²).
 //! - **Relative volume change** Σ a_i h_i/V₀ − 1, with V₀ the initial volume: h₀ L₀ W for
@@ -116,6 +120,54 @@ impl Default for RidgingCase {
 }
 
 impl RidgingCase {
+    /// The case a run's configuration sets up, with the channel it runs in: a box domain, a
+    /// uniform wind along +x, uniform initial ice over the cell grid (its `nx` columns give L₀)
+    /// starting at the upwind wall. Anything else is an error naming the key.
+    pub fn from_config(cfg: &crate::config::Config) -> Result<(RidgingCase, Channel)> {
+        use crate::config::IceInit;
+        use crate::forcing::VectorFieldConfig;
+        let d = &cfg.domain;
+        if d.kind != crate::geo::DomainKind::Box {
+            bail!(
+                "a ridging run needs `domain.kind = \"box\"`, got {:?}",
+                d.kind
+            );
+        }
+        let VectorFieldConfig::Uniform { u_ms, v_ms } = cfg.wind else {
+            bail!("a ridging run needs `wind.kind = \"uniform\"`");
+        };
+        if v_ms != 0.0 || u_ms <= 0.0 {
+            bail!(
+                "a ridging run needs a wind along +x (`wind.u_ms` > 0, `wind.v_ms` = 0), got ({u_ms}, {v_ms}) m/s"
+            );
+        }
+        let IceInit::Uniform { h_m, a } = cfg.ice else {
+            bail!("a ridging run needs `ice.kind = \"uniform\"`");
+        };
+        let p = &cfg.physics;
+        let g = &cfg.grid;
+        let case = RidgingCase {
+            p_star: p.p_star,
+            strength_c: p.strength_c,
+            ellipse_e: p.ellipse_e,
+            delta_min: p.delta_min,
+            rho_ice: p.rho_ice,
+            rho_air: p.rho_air,
+            drag_air: p.cg,
+            drag_water: p.cw,
+            wind_ms: u_ms,
+            h0_m: h_m,
+            a0: a,
+            length_m: g.nx as f64 * g.dx_m,
+            box_length_m: d.xmax_m - d.xmin_m,
+        };
+        let channel = Channel {
+            width_m: d.ymax_m - d.ymin_m,
+            rows: g.ny,
+        };
+        Ok((case, channel))
+    }
+
     /// The air stress τ_a = ρ_a C_a |U|², N m⁻².
     pub fn tau_air(&self) -> f64 {
         self.rho_air * self.drag_air * self.wind_ms * self.wind_ms
@@ -276,7 +328,7 @@ impl Pack {
 /// A state scored against the steady profile (module doc).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct RidgingScore {
-    /// The upwind edge of the ice x_e, m.
+    /// The upwind edge of the ice x_e, m (module doc).
     pub upwind_edge_m: f64,
     /// Rms of h/h̄ − 1 over the ramp cells (NaN without any).
     pub ramp_rms_rel_error: f64,
@@ -284,11 +336,11 @@ pub struct RidgingScore {
     pub ramp_cells: usize,
     /// Cells beyond L_f, where the steady state has no ice.
     pub beyond_cells: usize,
-    /// Ice length Σ a/W, m.
+    /// Ice length Σ A a/W, m.
     pub length_from_area_m: f64,
     /// Ice length from the positions and spans, m.
     pub length_from_positions_m: f64,
-    /// Area-weighted mean h of the undeformed part (centre within ℓ), m.
+    /// Ice thickness Σ a h/Σ a A of the undeformed part (centre within ℓ), m.
     pub undeformed_mean_h_m: f64,
     /// Area-weighted mean A of the undeformed part.
     pub undeformed_mean_a: f64,
@@ -320,7 +372,7 @@ pub fn score(
     }
     let span = |i: usize| pack.area[i] * channel.rows as f64 / channel.width_m;
     let edge = (0..n)
-        .map(|i| pack.x[i] - 0.5 * span(i))
+        .map(|i| pack.x[i] + (0.5 - pack.a[i]) * span(i))
         .fold(f64::INFINITY, f64::min);
     let far = (0..n)
         .map(|i| pack.x[i] + 0.5 * span(i))
@@ -356,9 +408,15 @@ pub fn score(
         },
         ramp_cells: ramp,
         beyond_cells: beyond,
-        length_from_area_m: pack.area.iter().sum::<f64>() / channel.width_m,
+        length_from_area_m: pack
+            .area
+            .iter()
+            .zip(&pack.a)
+            .map(|(s, a)| s * a)
+            .sum::<f64>()
+            / channel.width_m,
         length_from_positions_m: far - edge,
-        undeformed_mean_h_m: und_h / und_a,
+        undeformed_mean_h_m: und_h / und_conc,
         undeformed_mean_a: und_conc / und_a,
         undeformed_cells: und,
         max_speed_ms: max_speed,
@@ -500,6 +558,60 @@ mod tests {
         assert!(s.volume_change_rel.abs() < 1e-14, "{}", s.volume_change_rel);
     }
 
+    /// `scenarios/ridging.toml` sets up the default case in the scenario's channel.
+    #[test]
+    fn the_scenario_is_the_default_case() {
+        let cfg = crate::scenario::read("scenarios/ridging.toml", &[]).unwrap();
+        let (c, ch) = RidgingCase::from_config(&cfg).unwrap();
+        assert_eq!(c, RidgingCase::default());
+        assert_eq!((ch.width_m, ch.rows), (200e3, 8));
+        let bad = crate::scenario::read("free-drift", &[]).unwrap();
+        let e = RidgingCase::from_config(&bad).unwrap_err().to_string();
+        assert!(e.contains("ridging run needs"), "{e}");
+    }
+
+    /// The steady pack whose upwind column took up a lead: each of its cells keeps its ice and
+    /// its downwind side and spans 1/0.6 times as far upwind (A = 0.6, h = 0.6 m). The ice edge,
+    /// the ramp, the ice length and the thickness of the undeformed ice stay those of the
+    /// steady pack; only the undeformed compactness drops.
+    #[test]
+    fn a_lead_at_the_upwind_edge_moves_neither_the_ice_edge_nor_the_ramp() {
+        let c = RidgingCase::default();
+        let ch = Channel::scenario();
+        let base = c.steady_pack(&ch, 25e3, 210e3);
+        let s0 = score(&c, &ch, &base, c.initial_volume_m3(&ch)).unwrap();
+        let mut p = base.clone();
+        let first = p.x.iter().cloned().fold(f64::INFINITY, f64::min);
+        let a = 0.6;
+        for i in 0..p.x.len() {
+            if p.x[i] == first {
+                let span = p.area[i] * 8.0 / 200e3;
+                p.x[i] -= 0.5 * span * (1.0 / a - 1.0);
+                p.area[i] /= a;
+                p.h[i] *= a;
+                p.a[i] = a;
+            }
+        }
+        let s = score(&c, &ch, &p, c.initial_volume_m3(&ch)).unwrap();
+        assert!(
+            (s.upwind_edge_m - 210e3).abs() < 1e-6,
+            "{}",
+            s.upwind_edge_m
+        );
+        assert!(s.ramp_rms_rel_error < 1e-13, "{}", s.ramp_rms_rel_error);
+        assert_eq!((s.ramp_cells, s.undeformed_cells), (13 * 8, 7 * 8));
+        assert!(close(s.length_from_area_m, s0.length_from_area_m, 1e-12));
+        assert!(close(s.undeformed_mean_h_m, 1.0, 1e-14));
+        // 7 columns of 25 km, the first now 25/0.6 km at A = 0.6
+        let want = (6.0 * 25.0 + 25.0) / (6.0 * 25.0 + 25.0 / a);
+        assert!(
+            close(s.undeformed_mean_a, want, 1e-12),
+            "{}",
+            s.undeformed_mean_a
+        );
+        assert!(s.volume_change_rel.abs() < 1e-14);
+    }
+
     #[test]
     fn a_perturbed_pack_scores_the_perturbation() {
         let c = RidgingCase::default();
@@ -525,7 +637,8 @@ mod tests {
         assert!(close(s.volume_change_rel, 0.01 * 13.0 / 20.0, 1e-12));
         assert!(close(s.max_speed_ms, 0.5, 1e-15));
         assert!(close(s.undeformed_mean_h_m, 1.0, 1e-14));
-        // alternating ±2 % on the ramp: rms 2 %; thinner undeformed ice by 3 %, A = 0.9
+        // alternating ±2 % on the ramp: rms 2 %; thinner undeformed ice by 3 %, A = 0.9 behind
+        // the upwind column (A < 1 there would move the ice edge)
         let mut p = base.clone();
         let mut k = 0;
         for i in 0..p.x.len() {
@@ -534,7 +647,9 @@ mod tests {
                 k += 1;
             } else {
                 p.h[i] *= 0.97;
-                p.a[i] = 0.9;
+                if p.x[i] - 210e3 > 25e3 {
+                    p.a[i] = 0.9;
+                }
             }
         }
         assert_eq!(k, 13 * 8);
@@ -544,8 +659,10 @@ mod tests {
             "{}",
             s.ramp_rms_rel_error
         );
-        assert!(close(s.undeformed_mean_h_m, 0.97, 1e-14));
-        assert!(close(s.undeformed_mean_a, 0.9, 1e-14));
+        // 7 equal columns of 0.97 m, six of them at A = 0.9: ice 0.97·7/6.4 m thick
+        let a_mean = (6.0 * 0.9 + 1.0) / 7.0;
+        assert!(close(s.undeformed_mean_h_m, 0.97 / a_mean, 1e-14));
+        assert!(close(s.undeformed_mean_a, a_mean, 1e-14));
         // columns 7..19: the six even ones at +2 %, the seven odd ones at −2 %; columns 0..6 at
         // −3 %
         let dv = (6.0 * 0.02 - 7.0 * 0.02 - 7.0 * 0.03) / 20.0;

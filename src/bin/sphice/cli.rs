@@ -13,7 +13,7 @@ use crate::plot::Plot;
 use crate::prep::Prep;
 use crate::run::RunArgs;
 use crate::sweep::SweepArgs;
-use crate::validate::ValidateArgs;
+use crate::validate::{RidgingArgs, ValidateArgs};
 
 #[derive(Parser)]
 #[command(
@@ -56,6 +56,9 @@ pub enum Command {
     /// figures into the run directory. Runs the free-drift baseline into RUN_DIR/free-drift
     /// unless it is there already, given with --free-drift, or turned off.
     Validate(ValidateArgs),
+    /// Score a run of the 1-D ridging case (scenarios/ridging*.toml) against its analytic steady
+    /// state: prints the score and writes RUN_DIR/ridging.json.
+    ValidateRidging(RidgingArgs),
     /// Interpolate a run's u, v, h and A to a regular EPSG:3413 grid (SPH eq 2) and write a
     /// CF-1.8 NetCDF file (default RUN_DIR/grid.nc).
     Grid(GridArgs),

@@ -45,6 +45,7 @@ fn command(cli: Cli) -> Result<()> {
     match cli.command {
         Some(Command::Run(args)) => args.execute(),
         Some(Command::Validate(args)) => args.execute(),
+        Some(Command::ValidateRidging(args)) => args.execute(),
         Some(Command::Prep { what }) => prep::prep(what),
         Some(Command::Compare(args)) => args.execute(),
         Some(Command::Grid(args)) => args.execute(),

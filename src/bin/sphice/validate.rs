@@ -1,5 +1,6 @@
 //! `sphice validate`: score a run against drifting buoys, running its free-drift companion
-//! (and, for an assimilated run, its unassimilated companion) first when needed.
+//! (and, for an assimilated run, its unassimilated companion) first when needed; and
+//! `sphice validate-ridging`: score a ridging run against its analytic steady state.
 
 use std::path::{Path, PathBuf};
 
@@ -113,4 +114,38 @@ pub fn validate(
         run_dir.display()
     );
     Ok(())
+}
+
+#[derive(Args)]
+pub struct RidgingArgs {
+    /// A run directory of a ridging scenario (config.toml, trajectories.nc).
+    run_dir: PathBuf,
+}
+
+impl RidgingArgs {
+    /// `sphice validate-ridging RUN_DIR`.
+    pub fn execute(self) -> Result<()> {
+        use sphice::validate::ridging::{RidgingCase, score_trajectories};
+        let dir = &self.run_dir;
+        let cfg = sphice::config::Config::read(&dir.join("config.toml"), &[])
+            .with_context(|| format!("{} is not a run directory", dir.display()))?;
+        let (case, channel) = RidgingCase::from_config(&cfg)
+            .with_context(|| format!("{}/config.toml", dir.display()))?;
+        let path = dir.join("trajectories.nc");
+        let t = sphice::io::trajectories::Trajectories::read(&path)?;
+        let s = score_trajectories(&case, &channel, &t)
+            .with_context(|| format!("scoring {}", path.display()))?;
+        let json = serde_json::to_string_pretty(&s)?;
+        sphice::io::write_atomic(&dir.join("ridging.json"), json.as_bytes())?;
+        eprintln!(
+            "[sphice] ridging at day {:.1} against the analytic steady state (undeformed {:.1} km, length {:.1} km, {:.3} m at the wall):",
+            t.times_s.last().copied().unwrap_or(0.0) / 86_400.0,
+            case.undeformed_length_m() / 1e3,
+            case.final_length_m() / 1e3,
+            case.wall_thickness_m()
+        );
+        println!("{json}");
+        eprintln!("[sphice] wrote {}", dir.join("ridging.json").display());
+        Ok(())
+    }
 }
