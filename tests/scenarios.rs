@@ -244,3 +244,61 @@ fn ridging_consistent_differs_only_in_the_scheme() {
     consistent.physics.drag_area = paper.physics.drag_area;
     assert_eq!(consistent, paper);
 }
+
+/// `sphice validate-ridging` on a day of `scenarios/ridging-consistent.toml`: it scores the
+/// run against the analytic case its configuration sets up and writes `ridging.json`; the
+/// volume is kept to rounding (the ice has not reached the wall yet, so the score itself is
+/// not the steady state's); a run of another case is refused by name.
+#[test]
+fn validate_ridging_scores_a_ridging_run() {
+    let cfg = config(
+        &format!(
+            "{}/scenarios/ridging-consistent.toml",
+            env!("CARGO_MANIFEST_DIR")
+        ),
+        &[],
+        1.0,
+    );
+    let dir = scratch("validate-ridging");
+    run_into(cfg, &dir);
+    let exe = env!("CARGO_BIN_EXE_sphice");
+    let out = std::process::Command::new(exe)
+        .args(["validate-ridging", &dir.display().to_string()])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(
+        err.contains("undeformed 186.7 km, length 389.7 km"),
+        "{err}"
+    );
+    let j: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("ridging.json")).unwrap()).unwrap();
+    assert!(
+        j["volume_change_rel"].as_f64().unwrap().abs() < 1e-12,
+        "{j}"
+    );
+    // 160 cells, none lost; still drifting at about free drift's 0.166 m/s
+    assert_eq!(
+        j["ramp_cells"].as_u64().unwrap()
+            + j["undeformed_cells"].as_u64().unwrap()
+            + j["beyond_cells"].as_u64().unwrap(),
+        160
+    );
+    assert!(j["max_speed_ms"].as_f64().unwrap() > 0.1, "{j}");
+    clean(&dir);
+    let free = config("free-drift", &[], 0.5);
+    let dir = scratch("validate-ridging-free");
+    run_into(free, &dir);
+    let out = std::process::Command::new(exe)
+        .args(["validate-ridging", &dir.display().to_string()])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(
+        err.contains("a ridging run needs `domain.kind = \"box\"`"),
+        "{err}"
+    );
+    clean(&dir);
+}

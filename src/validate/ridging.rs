@@ -722,33 +722,6 @@ mod tests {
         assert!(score_trajectories(&c, &ch, &none).is_err());
     }
 
-    /// Scores a run of `scenarios/ridging.toml`: `SPHICE_RIDGING_RUN` names its
-    /// `trajectories.nc` (or `crash-state.nc`).
-    #[test]
-    #[ignore = "scores a run: SPHICE_RIDGING_RUN=FILE.nc"]
-    fn score_a_run() {
-        let path = std::path::PathBuf::from(std::env::var("SPHICE_RIDGING_RUN").unwrap());
-        let t = Trajectories::read(&path).unwrap();
-        let c = RidgingCase::default();
-        // the case's initial volume: a crash state holds only its last good record
-        let ch = Channel::scenario();
-        let last = t.times_s.len() - 1;
-        let s = score(
-            &c,
-            &ch,
-            &Pack::from_trajectories(&t, last),
-            c.initial_volume_m3(&ch),
-        );
-        let s = s.unwrap();
-        eprintln!(
-            "{}: {} records, last at day {:.2}",
-            path.display(),
-            t.times_s.len(),
-            t.times_s.last().unwrap() / 86_400.0
-        );
-        eprintln!("{}", serde_json::to_string_pretty(&s).unwrap());
-    }
-
     #[test]
     fn the_score_rejects_empty_and_ragged_packs() {
         let c = RidgingCase::default();
