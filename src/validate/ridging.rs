@@ -128,10 +128,8 @@ impl RidgingCase {
         use crate::forcing::VectorFieldConfig;
         let d = &cfg.domain;
         if d.kind != crate::geo::DomainKind::Box {
-            bail!(
-                "a ridging run needs `domain.kind = \"box\"`, got {:?}",
-                d.kind
-            );
+            let kind = format!("{:?}", d.kind).to_lowercase();
+            bail!("a ridging run needs `domain.kind = \"box\"`, got \"{kind}\"");
         }
         let VectorFieldConfig::Uniform { u_ms, v_ms } = cfg.wind else {
             bail!("a ridging run needs `wind.kind = \"uniform\"`");
