@@ -364,7 +364,7 @@ impl Consistent {
                         if dist > 0.0 && dist < r && touches(dist, nu) {
                             out.push(Wall {
                                 at: [f[0] - d[0], f[1] - d[1]],
-                                normal: [d[0] / dist, d[1] / dist],
+                                normal: nu,
                                 corner: false,
                             });
                         }
@@ -381,10 +381,11 @@ impl Consistent {
                         let q = self.prev[a];
                         q == u32::MAX || foot(q as usize).is_none_or(|(t, _)| t > 1.0)
                     };
-                    if after && before && touches(dist, [d[0] / dist, d[1] / dist]) {
+                    let nu = [d[0] / dist, d[1] / dist];
+                    if after && before && touches(dist, nu) {
                         out.push(Wall {
                             at: [c[0] - d[0], c[1] - d[1]],
-                            normal: [d[0] / dist, d[1] / dist],
+                            normal: nu,
                             corner: true,
                         });
                     }

@@ -6,7 +6,7 @@
 //! as the preconditioner. The cells then move with the converged velocity, and h, A and areas
 //! follow from the divergence of the same operator ([`CellSystem`]'s `accepted`).
 
-use super::{CellSystem, EnergyBudget, Geometry, drag_matrix, water_stress};
+use super::{CellSystem, EnergyBudget, Geometry, MomentumParams, drag_matrix, water_stress};
 use crate::integrate::{ImplicitFailure, ImplicitReport};
 use crate::rheology::Viscosities;
 use crate::sph::{SymTensor, isotropic_viscous};
@@ -53,6 +53,17 @@ impl CellConst {
             self.air[0] + self.coast[0] + self.pull[0],
             self.air[1] + self.coast[1] + self.pull[1],
         ]
+    }
+
+    /// The water stress on the cell at velocity `u`, N/m², and its −∂/∂u, both on the area
+    /// `physics.drag_area` puts it on.
+    fn water(&self, p: &MomentumParams, u: [f64; 2]) -> ([f64; 2], [[f64; 2]; 2]) {
+        let w = self.drag_weight;
+        let tw = water_stress(p, self.uw, u);
+        (
+            [w * tw[0], w * tw[1]],
+            drag_matrix(p, self.uw, u, w * p.water_drag),
+        )
     }
 }
 
@@ -229,7 +240,7 @@ impl CellSystem<'_> {
             e.wind_j += dot(k.air);
             e.coast_j += dot(k.coast);
             e.nudging_j += dot([k.pull[0] - k.nudge * ui[0], k.pull[1] - k.nudge * ui[1]]);
-            e.water_drag_j += k.drag_weight * dot(water_stress(p, k.uw, ui));
+            e.water_drag_j += dot(k.water(p, ui).0);
             let mass = k.m * vol[i];
             let du = [ui[0] - k.u0[0], ui[1] - k.u0[1]];
             e.kinetic_change_j += 0.5
@@ -333,9 +344,7 @@ impl CellSystem<'_> {
             for i in 0..n {
                 let k = &cells[i];
                 // τ_w(u) ≈ τ_w(uᵏ) − J (u − uᵏ), J = −∂τ_w/∂u
-                let tw = water_stress(p, k.uw, u[i]);
-                let tw = [k.drag_weight * tw[0], k.drag_weight * tw[1]];
-                let j = drag_matrix(p, k.uw, u[i], k.drag_weight * p.water_drag);
+                let (tw, j) = k.water(p, u[i]);
                 let ju = [
                     j[0][0] * u[i][0] + j[0][1] * u[i][1],
                     j[1][0] * u[i][0] + j[1][1] * u[i][1],

@@ -134,13 +134,14 @@ impl RidgingArgs {
         // a run the watchdog stopped leaves only its last good state, scored against the
         // case's initial volume
         let crash = dir.join("crash-state.nc");
-        let path = if crash.exists() {
+        let crashed = crash.exists();
+        let path = if crashed {
             crash
         } else {
             dir.join("trajectories.nc")
         };
         let t = sphice::io::trajectories::Trajectories::read(&path)?;
-        let s = if path.ends_with("crash-state.nc") {
+        let s = if crashed {
             let last = Pack::from_trajectories(&t, t.times_s.len().saturating_sub(1));
             score(&case, &channel, &last, case.initial_volume_m3(&channel))
         } else {
