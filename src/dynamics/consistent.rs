@@ -476,7 +476,7 @@ impl Consistent {
         }
         let stress = g.stresses(rheology, &strain);
         let visc = if self.hourglass > 0.0 {
-            g.viscosities(rheology, &strain)
+            g.hourglass_viscosities(rheology, &strain, &u, &v, &released)
         } else {
             vec![]
         };
@@ -658,6 +658,36 @@ impl Geometry {
             .map(|(e, (&h, &a))| {
                 rheology
                     .viscosities(strain_rate(e), h, a.clamp(0.0, 1.0))
+                    .unwrap_or_default()
+            })
+            .collect();
+        out.resize(strain.len(), Viscosities::default());
+        out
+    }
+
+    /// The viscosities of the hourglass control (§13.3) at the cells' velocities (`u`, `v`)
+    /// and their strain rates `strain`: the law linearised with each cell's unresolved
+    /// deformation rate ([`ConsistentOperator::hourglass_rates`]) added to its Δ, so under a
+    /// plastic law the control's stress stays within the yield stress instead of growing with
+    /// the viscous regime's ζ_max (see [`Rheology::viscosities_with`]); zero at the boundary
+    /// particles.
+    pub fn hourglass_viscosities(
+        &self,
+        rheology: &dyn Rheology,
+        strain: &[SymTensor],
+        u: &[f64],
+        v: &[f64],
+        released: &[bool],
+    ) -> Vec<Viscosities> {
+        let (uu, vv) = self.velocities(u, v, released);
+        let rates = self.op.hourglass_rates(&uu, &vv, self.n);
+        let mut out: Vec<Viscosities> = strain[..self.n]
+            .par_iter()
+            .zip(&rates[..self.n])
+            .zip(self.h.par_iter().zip(&self.a))
+            .map(|((e, &d), (&h, &a))| {
+                rheology
+                    .viscosities_with(strain_rate(e), d, h, a.clamp(0.0, 1.0))
                     .unwrap_or_default()
             })
             .collect();

@@ -71,8 +71,10 @@ impl CellConst {
 struct Linear<'a> {
     g: &'a Geometry,
     cells: &'a [CellConst],
-    /// The law linearised at the iterate, per particle, and the hourglass coefficient.
+    /// The law linearised at the iterate, per particle; the hourglass control's viscosities
+    /// there and its coefficient.
     vs: Vec<Viscosities>,
+    hg_vs: Vec<Viscosities>,
     hourglass: f64,
     /// −∂τ_w/∂u at the iterate per cell, kg/m²/s: the water drag's Newton linearisation.
     drag: Vec<[[f64; 2]; 2]>,
@@ -96,7 +98,7 @@ impl Linear<'_> {
             .collect();
         let f = self
             .g
-            .stress_forces(&stress, &u, &v, &self.released, &self.vs, self.hourglass);
+            .stress_forces(&stress, &u, &v, &self.released, &self.hg_vs, self.hourglass);
         let vol = self.g.cell_volumes();
         w.iter()
             .enumerate()
@@ -228,7 +230,7 @@ impl CellSystem<'_> {
             e.rheology_dissipation_j = g.dissipation(&stress, &strain) * dt;
             let hg = d.consistent.as_ref().map_or(0.0, |c| c.hourglass());
             if hg > 0.0 {
-                let visc = g.viscosities(rheology, &strain);
+                let visc = g.hourglass_viscosities(rheology, &strain, &uu, &vv, released);
                 let (_, phi) = g.hourglass_forces(&uu, &vv, released, &visc, hg);
                 e.rheology_dissipation_j += 2.0 * phi * dt;
             }
@@ -335,8 +337,19 @@ impl CellSystem<'_> {
             let fp = g.cell_forces(&pressure, &released);
             let visc: Vec<(f64, f64)> = vs.iter().map(|v| (v.zeta, v.eta)).collect();
             let diag = g.viscous_diagonal(&visc);
-            let hg = scheme.hourglass();
-            let hdiag = g.hourglass_diagonal(&vs, hg);
+            // the hourglass control, where there is a stress to damp
+            let hg = if rheology.has_stress() {
+                scheme.hourglass()
+            } else {
+                0.0
+            };
+            let (hg_vs, hdiag) = if hg > 0.0 {
+                let hg_vs = g.hourglass_viscosities(rheology, &strain, &uu, &vv, &released);
+                let hdiag = g.hourglass_diagonal(&hg_vs, hg);
+                (hg_vs, hdiag)
+            } else {
+                (vec![], vec![0.0; n])
+            };
             let vol = g.cell_volumes();
             let mut drag = Vec::with_capacity(n);
             let mut b = Vec::with_capacity(n);
@@ -376,6 +389,7 @@ impl CellSystem<'_> {
                 g: &g,
                 cells: &cells,
                 vs,
+                hg_vs,
                 hourglass: hg,
                 drag,
                 released: released.clone(),

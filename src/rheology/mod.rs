@@ -44,6 +44,19 @@ pub trait Rheology: Sync + Send {
     fn viscosities(&self, _e: StrainRate, _h: f64, _a: f64) -> Option<Viscosities> {
         None
     }
+    /// The law linearised at ε̇ with a further deformation rate `unresolved` (1/s) that the
+    /// strain rates do not see, added to Δ in quadrature: a plastic law's viscosities fall
+    /// with it, so a damping at these viscosities stays within the yield stress. Default: the
+    /// law at ε̇ alone ([`Rheology::viscosities`]).
+    fn viscosities_with(
+        &self,
+        e: StrainRate,
+        _unresolved: f64,
+        h: f64,
+        a: f64,
+    ) -> Option<Viscosities> {
+        self.viscosities(e, h, a)
+    }
 }
 
 /// The viscosities and pressure of a linearised law (see [`Rheology::viscosities`]).
@@ -134,11 +147,20 @@ impl Rheology for ViscousPlastic {
         "viscous-plastic"
     }
     fn viscosities(&self, s: StrainRate, h: f64, a: f64) -> Option<Viscosities> {
+        self.viscosities_with(s, 0.0, h, a)
+    }
+    fn viscosities_with(
+        &self,
+        s: StrainRate,
+        unresolved: f64,
+        h: f64,
+        a: f64,
+    ) -> Option<Viscosities> {
         let p = self.strength(h, a);
         if p <= 0.0 {
             return Some(Viscosities::default());
         }
-        let delta = self.delta(s);
+        let delta = self.delta(s).hypot(unresolved);
         let zeta = (p / (2.0 * delta.max(self.delta_min)))
             .min(self.zeta_max_factor * p)
             .max(self.zeta_min);
@@ -253,6 +275,42 @@ mod tests {
             assert!(f < 1.0, "{f}");
             assert!((f - (d / r.delta_min).powi(2)).abs() < 1e-9, "{f}");
         }
+    }
+
+    /// An unresolved deformation rate adds to Δ in quadrature: the VP law's viscosities with
+    /// it are those of a deformation with Δ = (Δ² + Δ_u²)^½, and the linear law ignores it.
+    #[test]
+    fn an_unresolved_rate_adds_to_delta() {
+        let r = vp();
+        let lin = LinearViscous {
+            zeta: 3e12,
+            eta: 1e12,
+        };
+        let div = |d: f64| StrainRate {
+            xx: 0.5 * d,
+            yy: 0.5 * d,
+            xy: 0.0,
+        };
+        for (d, extra) in [(3e-7, 4e-7), (1e-10, 5e-9), (2e-6, 0.0)] {
+            let got = r.viscosities_with(div(d), extra, 2.0, 0.97).unwrap();
+            let want = r.viscosities(div(d.hypot(extra)), 2.0, 0.97).unwrap();
+            assert!(
+                (got.zeta / want.zeta - 1.0).abs() < 1e-14,
+                "{got:?} {want:?}"
+            );
+            assert!((got.eta / want.eta - 1.0).abs() < 1e-14, "{got:?} {want:?}");
+            let l = lin.viscosities_with(div(d), extra, 2.0, 0.97).unwrap();
+            assert_eq!((l.zeta, l.eta), (3e12, 1e12));
+        }
+        // none: the law itself
+        let s = StrainRate {
+            xx: 1e-7,
+            yy: -3e-7,
+            xy: 2e-7,
+        };
+        let a = r.viscosities_with(s, 0.0, 1.5, 1.0).unwrap();
+        let b = r.viscosities(s, 1.5, 1.0).unwrap();
+        assert_eq!((a.zeta, a.eta, a.pressure), (b.zeta, b.eta, b.pressure));
     }
 
     #[test]

@@ -356,21 +356,9 @@ impl ConsistentOperator {
                     return (f, sm, phi);
                 }
                 for p in self.start[i]..self.start[i + 1] {
-                    let j = self.nbr[p] as usize;
-                    if j >= mobile {
+                    let Some((j, e, r, g)) = self.pair_error(&grad, u, v, i, p, mobile) else {
                         continue;
-                    }
-                    let g = self.gs[p];
-                    if g == 0.0 {
-                        continue; // at the support's edge: κ = 0
-                    }
-                    // r = x_j − x_i = −∇W_ij / g
-                    let r = [-self.dw[p][0] / g, -self.dw[p][1] / g];
-                    let (gi, gj) = (grad[i], grad[j]);
-                    let e = [
-                        u[j] - u[i] - 0.5 * ((gi[0] + gj[0]) * r[0] + (gi[1] + gj[1]) * r[1]),
-                        v[j] - v[i] - 0.5 * ((gi[2] + gj[2]) * r[0] + (gi[3] + gj[3]) * r[1]),
-                    ];
+                    };
                     let k = c * 0.5 * (eta[i] + eta[j]) * self.vol[i] * self.vol[j] * (-g);
                     f[0] += 2.0 * k * e[0];
                     f[1] += 2.0 * k * e[1];
@@ -396,6 +384,60 @@ impl ConsistentOperator {
             .map(|((d, _, _), c)| [d[0] + c[0], d[1] + c[1]])
             .collect();
         (f, phi)
+    }
+
+    /// The hourglass error of pair `p` (i, j) of the first `mobile` particles, with the
+    /// velocity gradients `grad`: (j, e_ij, r_ij = x_j − x_i, g_ij), or `None` beyond `mobile`
+    /// or at the support's edge (g = 0, so κ = 0).
+    fn pair_error(
+        &self,
+        grad: &[[f64; 4]],
+        u: &[f64],
+        v: &[f64],
+        i: usize,
+        p: usize,
+        mobile: usize,
+    ) -> Option<(usize, [f64; 2], [f64; 2], f64)> {
+        let j = self.nbr[p] as usize;
+        let g = self.gs[p];
+        if j >= mobile || g == 0.0 {
+            return None;
+        }
+        // r = x_j − x_i = −∇W_ij / g
+        let r = [-self.dw[p][0] / g, -self.dw[p][1] / g];
+        let (gi, gj) = (grad[i], grad[j]);
+        let e = [
+            u[j] - u[i] - 0.5 * ((gi[0] + gj[0]) * r[0] + (gi[1] + gj[1]) * r[1]),
+            v[j] - v[i] - 0.5 * ((gi[2] + gj[2]) * r[0] + (gi[3] + gj[3]) * r[1]),
+        ];
+        Some((j, e, r, g))
+    }
+
+    /// The deformation rate the gradients do not resolve, per particle of the first `mobile`
+    /// (zero beyond), 1/s: Δ_hg,i = [Σ_j V_j |g_ij| |e_ij|² / Σ_j V_j |g_ij| |r_ij|²]^½ with the
+    /// hourglass errors e_ij of [`ConsistentOperator::hourglass`]. The 2Δx mode of amplitude U
+    /// has Δ_hg ≈ 2U/Δx; linear fields have none.
+    pub fn hourglass_rates(&self, u: &[f64], v: &[f64], mobile: usize) -> Vec<f64> {
+        self.check_len(u.len());
+        self.check_len(v.len());
+        let grad = self.velocity_gradients(u, v);
+        (0..self.len())
+            .into_par_iter()
+            .map(|i| {
+                if i >= mobile {
+                    return 0.0;
+                }
+                let (mut num, mut den) = (0.0, 0.0);
+                for p in self.start[i]..self.start[i + 1] {
+                    if let Some((j, e, r, g)) = self.pair_error(&grad, u, v, i, p, mobile) {
+                        let w = self.vol[j] * (-g);
+                        num += w * (e[0] * e[0] + e[1] * e[1]);
+                        den += w * (r[0] * r[0] + r[1] * r[1]);
+                    }
+                }
+                if den > 0.0 { (num / den).sqrt() } else { 0.0 }
+            })
+            .collect()
     }
 
     /// 2 Σ_j κ_kj per particle (kg/s): the direct part of −∂f_k/∂u_k of
@@ -1071,5 +1113,80 @@ mod tests {
         );
         // and the zigzag's force opposes it: it is damped
         assert!(fz[12 * 24 + 12][0] * zig[12 * 24 + 12] < 0.0);
+    }
+
+    /// With the viscosities of a plastic law at the unresolved deformation rate
+    /// ([`ConsistentOperator::hourglass_rates`], [`Rheology::viscosities_with`]), the control
+    /// resists the 2Δx mode as the law resists a deformation: with a force that does not grow
+    /// with the mode's amplitude (ten times the amplitude, the same force to 1e-9), where the
+    /// viscosity of the resolved strain rates (zero for the mode: the viscous regime's
+    /// ζ = P/2Δ_min) gives ten times the force. The rate scales with the mode and vanishes for
+    /// linear fields.
+    #[test]
+    fn hourglass_control_at_the_unresolved_rate_is_plastic() {
+        let n = 24;
+        let mut lat = Cloud::jittered(n, &mut Rng(0));
+        for j in 0..n {
+            for i in 0..n {
+                lat.x[j * n + i] = -2.0e6 + DX * i as f64;
+                lat.y[j * n + i] = 1.5e6 + DX * j as f64;
+                lat.vol[j * n + i] = DX * DX;
+            }
+        }
+        let op = lat.op();
+        let m = lat.len();
+        let vp = ViscousPlastic {
+            p_star: 27_500.0,
+            e: 2.0,
+            c: 20.0,
+            zeta_max_factor: 2.5e8,
+            delta_min: 2e-9,
+            zeta_min: 0.0,
+            pressure: PressureKind::Replacement,
+        };
+        let centre = 12 * n + 12;
+        let zero = vec![0.0; m];
+        let push = |amp: f64| -> ([f64; 2], [f64; 2], f64) {
+            let zig: Vec<f64> = (0..m)
+                .map(|k| if (k % n) % 2 == 0 { amp } else { -amp })
+                .collect();
+            let strain = op.strain_rates(&zig, &zero);
+            let rates = op.hourglass_rates(&zig, &zero, m);
+            let visc = |d: &dyn Fn(usize) -> f64| -> Vec<f64> {
+                (0..m)
+                    .map(|k| {
+                        let e = strain[k];
+                        let s = StrainRate {
+                            xx: e.xx,
+                            yy: e.yy,
+                            xy: e.xy,
+                        };
+                        vp.viscosities_with(s, d(k), 1.0, 1.0).unwrap().eta
+                    })
+                    .collect()
+            };
+            let plastic = visc(&|k| rates[k]);
+            let resolved = visc(&|_| 0.0);
+            let (fp, _) = op.hourglass(&zig, &zero, &plastic, 1.0, m);
+            let (fr, _) = op.hourglass(&zig, &zero, &resolved, 1.0, m);
+            (fp[centre], fr[centre], rates[centre])
+        };
+        let (p1, r1, d1) = push(0.01);
+        let (p10, r10, d10) = push(0.1);
+        assert!(p1[0] * 0.01 < 0.0, "the mode is damped: {p1:?}");
+        assert!(
+            (p10[0] / p1[0] - 1.0).abs() < 1e-9,
+            "{p10:?} against {p1:?}"
+        );
+        assert!(
+            (r10[0] / r1[0] - 10.0).abs() < 1e-9,
+            "{r10:?} against {r1:?}"
+        );
+        assert!((d10 / d1 - 10.0).abs() < 1e-9, "{d10} against {d1}");
+        // the mode's rate is of order 2U/Δx, well inside the plastic regime
+        assert!(d1 > 0.1 * 0.02 / DX && d1 < 0.02 / DX, "{d1}");
+        let lin: Vec<f64> = (0..m).map(|k| 0.1 + 3e-7 * lat.x[k]).collect();
+        let rl = op.hourglass_rates(&lin, &zero, m);
+        assert!(rl[centre] < 1e-9 * d1, "{}", rl[centre]);
     }
 }
