@@ -1175,6 +1175,92 @@ kind = "zero"
         }
     }
 
+    /// `sph.wall_contact = "spacing"` holds a pack whose ice reaches the walls: the cells next
+    /// to the walls at half a spacing from them with areas Δx², the others jittered by up to
+    /// 30 % of the spacing with areas 0.6–1.4 Δx². A uniform pressure moves no cell. A wall
+    /// cell moved 7.5 km off its wall (its image 40 km away, its spacing 25 km) has open water
+    /// in front of it and lets go: the pressure pushes it toward the wall, into that water.
+    #[test]
+    fn the_spacing_contact_holds_a_pack_that_reaches_the_walls() {
+        let mut seed = 33u64;
+        let p = 2.0 * 27_500.0;
+        for wall in [WallKind::NoSlip, WallKind::FreeSlip] {
+            let toml = r#"
+[grid]
+nx = 12
+ny = 8
+dx_m = 25000.0
+x0_m = 12500.0
+y0_m = 12500.0
+[domain]
+kind = "box"
+xmin_m = 0.0
+xmax_m = 300000.0
+ymin_m = 0.0
+ymax_m = 200000.0
+[physics]
+pressure = "replacement"
+p_star = 27500.0
+[wind]
+kind = "zero"
+[sph]
+scheme = "consistent"
+gradient = "voronoi"
+wall_contact = "spacing"
+"#;
+            let mut cfg = Config::from_toml_str(toml, &[]).unwrap();
+            cfg.sph.wall = wall;
+            let mut init = crate::scenario::build(&cfg).unwrap();
+            let c = &mut init.cells;
+            let at_wall = |x: f64, y: f64| x < 25e3 || x > 275e3 || y < 25e3 || y > 175e3;
+            let mut moved = None;
+            for i in 0..c.len() {
+                c.h[i] = 1.5 + rng(&mut seed);
+                c.conc[i] = 0.9 + 0.1 * rng(&mut seed).abs();
+                if at_wall(c.x[i], c.y[i]) {
+                    if c.x[i] < 25e3 && (c.y[i] - 87_500.0).abs() < 1.0 {
+                        moved = Some(i);
+                    }
+                    continue;
+                }
+                c.x[i] += 7500.0 * rng(&mut seed);
+                c.y[i] += 7500.0 * rng(&mut seed);
+                c.area[i] *= 1.0 + 0.4 * rng(&mut seed);
+            }
+            let moved = moved.expect("a cell at (12.5, 87.5) km");
+            let forces = |init: &crate::scenario::Initial| {
+                let scheme = init.dynamics.consistent.as_ref().unwrap();
+                let frame = scheme.frame(&init.cells.x, &init.cells.y);
+                let mut y = vec![];
+                init.cells.pack(&mut y);
+                let g = scheme.geometry(&frame, &init.cells, &y);
+                let n = init.cells.len();
+                let zero = vec![0.0; n];
+                let released = g.released(&zero, &zero);
+                let mut stress = vec![SymTensor::default(); g.operator().len()];
+                for s in &mut stress[..n] {
+                    *s = SymTensor {
+                        xx: -p,
+                        yy: -p,
+                        xy: 0.0,
+                    };
+                }
+                let f = g.cell_forces(&stress, &released);
+                f.iter()
+                    .zip(&init.cells.area)
+                    .map(|(f, a)| [f[0] / a, f[1] / a])
+                    .collect::<Vec<_>>()
+            };
+            let held = forces(&init);
+            let worst = held.iter().map(|f| f[0].hypot(f[1])).fold(0.0, f64::max);
+            assert!(worst < 1e-12 * p / 25e3, "{wall:?}: {worst:e} N/m²");
+            init.cells.x[moved] += 7500.0;
+            let f = forces(&init)[moved];
+            // N/m²: P/Δx = 2.2, the 10 m/s wind's stress 0.156
+            assert!(f[0] < -0.1 * p / 25e3, "{wall:?}: {f:?}");
+        }
+    }
+
     /// Strain rates of a linear velocity field are exact at every cell next to the walls when
     /// the boundary particles carry the same field (the correction makes the operator
     /// first-order consistent whatever the neighbourhood).
