@@ -1212,7 +1212,8 @@ wall_contact = "spacing"
             cfg.sph.wall = wall;
             let mut init = crate::scenario::build(&cfg).unwrap();
             let c = &mut init.cells;
-            let at_wall = |x: f64, y: f64| x < 25e3 || x > 275e3 || y < 25e3 || y > 175e3;
+            let at_wall =
+                |x: f64, y: f64| !(25e3..=275e3).contains(&x) || !(25e3..=175e3).contains(&y);
             let mut moved = None;
             for i in 0..c.len() {
                 c.h[i] = 1.5 + rng(&mut seed);
