@@ -100,7 +100,7 @@ pub fn run(
         "case": format!("{} from {}, {days} days", cfg.scenario.name, cfg.time.start),
         "integrator": format!(
             "{:?}, tolerances {} m/s and {} m",
-            cfg.time.integrator, cfg.time.tol_velocity_ms, cfg.time.tol_position_m
+            cfg.time.integrator(), cfg.time.tol_velocity_ms, cfg.time.tol_position_m
         ),
         "model_days": sim.t / DAY_S,
         "cells_start": cells_start,

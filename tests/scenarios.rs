@@ -170,7 +170,7 @@ fn ridging_scenario_is_the_analytic_case() {
     );
     assert_eq!((p.wind_turning_deg, p.water_turning_deg), (0.0, 0.0));
     assert_eq!((p.coriolis, p.coriolis_f), (CoriolisKind::Constant, 0.0));
-    assert_eq!(p.pressure, PressureKind::Replacement);
+    assert_eq!(p.pressure, Some(PressureKind::Replacement));
     assert_eq!(
         cfg.wind,
         VectorFieldConfig::Uniform {
@@ -228,7 +228,7 @@ fn ridging_consistent_differs_only_in_the_scheme() {
     let (paper, mut consistent) = (read("ridging.toml"), read("ridging-consistent.toml"));
     assert_eq!(consistent.sph.scheme, sphice::config::Scheme::Consistent);
     assert_eq!(
-        consistent.time.integrator,
+        consistent.time.integrator(),
         sphice::config::IntegratorKind::Implicit
     );
     consistent.scenario = paper.scenario.clone();

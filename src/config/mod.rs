@@ -224,6 +224,61 @@ mod tests {
         }
     }
 
+    /// `sph.scheme` brings its own defaults, each one key away: the paper's scheme its
+    /// pressure, explicit RKF45 and the drag on whole cells; the consistent one the Voronoi
+    /// gradient, the contact at the ice's spacing, the replacement pressure, the implicit solve
+    /// and the drag on the ice.
+    #[test]
+    fn each_scheme_resolves_its_own_defaults() {
+        use crate::forcing::DragArea;
+        use crate::rheology::PressureKind;
+        use crate::sph::{GradientKind, WallContact};
+        let keys = |c: &Config| {
+            (
+                c.sph.gradient(),
+                c.sph.wall_contact(),
+                c.physics.pressure,
+                c.time.integrator(),
+                c.physics.drag_area,
+            )
+        };
+        let paper = Config::from_toml_str("", &[]).unwrap();
+        assert_eq!(paper.sph.scheme, Scheme::LindsayStern);
+        assert_eq!(
+            keys(&paper),
+            (
+                GradientKind::Kernel,
+                WallContact::Clip,
+                Some(PressureKind::Hibler79),
+                IntegratorKind::Rkf45,
+                Some(DragArea::Cell)
+            )
+        );
+        let set = |extra: &[&str]| {
+            let mut o = vec!["sph.scheme=\"consistent\"".to_string()];
+            o.extend(extra.iter().map(|s| s.to_string()));
+            Config::from_toml_str("", &o).unwrap()
+        };
+        assert_eq!(
+            keys(&set(&[])),
+            (
+                GradientKind::Voronoi,
+                WallContact::Spacing,
+                Some(PressureKind::Replacement),
+                IntegratorKind::Implicit,
+                Some(DragArea::Ice)
+            )
+        );
+        let own = set(&[
+            "sph.gradient=\"kernel\"",
+            "sph.wall_contact=\"clip\"",
+            "physics.pressure=\"hibler79\"",
+            "time.integrator=\"rkf45\"",
+            "physics.drag_area=\"cell\"",
+        ]);
+        assert_eq!(keys(&own), keys(&paper));
+    }
+
     #[test]
     fn empty_config_has_table1_defaults() {
         let c = Config::from_toml_str("", &[]).unwrap();

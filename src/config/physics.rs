@@ -37,8 +37,9 @@ pub struct PhysicsConfig {
     pub delta_min: f64,
     /// Lower bound on ζ, kg/s (0 = off, the default **[choice]**).
     pub zeta_min: f64,
-    /// Pressure term of the VP stress.
-    pub pressure: PressureKind,
+    /// Pressure term of the VP stress; the default follows `sph.scheme`: the paper's P with
+    /// its scheme, the replacement pressure (which only dissipates) with the consistent one.
+    pub pressure: Option<PressureKind>,
     /// Rheology law.
     pub rheology: RheologyKind,
     /// Bulk viscosity ζ of `rheology = "linear-viscous"`, kg/s.
@@ -87,7 +88,7 @@ impl Default for PhysicsConfig {
             zeta_max_factor_s: 2.5e8,
             delta_min: 2e-9,
             zeta_min: 0.0,
-            pressure: PressureKind::Hibler79,
+            pressure: None,
             rheology: RheologyKind::ViscousPlastic,
             linear_zeta: 1e12,
             linear_eta: 2.5e11,
@@ -107,7 +108,8 @@ impl Default for PhysicsConfig {
 }
 
 impl PhysicsConfig {
-    /// The viscous-plastic law of these constants.
+    /// The viscous-plastic law of these constants; the paper's pressure where `pressure` is
+    /// not resolved (a bare `PhysicsConfig::default()`).
     pub fn viscous_plastic(&self) -> ViscousPlastic {
         ViscousPlastic {
             p_star: self.p_star,
@@ -116,7 +118,7 @@ impl PhysicsConfig {
             zeta_max_factor: self.zeta_max_factor_s,
             delta_min: self.delta_min,
             zeta_min: self.zeta_min,
-            pressure: self.pressure,
+            pressure: self.pressure.unwrap_or(PressureKind::Hibler79),
         }
     }
 

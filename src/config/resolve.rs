@@ -3,9 +3,11 @@
 //! files mapped to their successors, so the resolved configuration holds every number a run
 //! uses.
 
+use super::IntegratorKind;
 use super::{Config, IceInit};
 use crate::forcing::{NETCDF_WIND_DRAG, NETCDF_WIND_TURNING_DEG, VectorFieldConfig};
-use crate::sph::{IceSmoothing, Scheme};
+use crate::rheology::PressureKind;
+use crate::sph::{GradientKind, IceSmoothing, Scheme, WallContact};
 
 impl Config {
     /// Fill every optional length from the cell spacing Δx in Table 1's ratios.
@@ -36,6 +38,31 @@ impl Config {
             crate::forcing::DragArea::Ice
         } else {
             crate::forcing::DragArea::Cell
+        });
+        // the consistent scheme's own choices (docs/model.md §13): the Voronoi gradient (its
+        // stress meets the integration constraint on any pack), the contact at the ice's
+        // spacing, the replacement pressure (the paper's P_r = P adds energy in the viscous
+        // regime) and the implicit solve (the viscous regime is too stiff for explicit steps);
+        // the paper's scheme keeps its own, and each is one key away
+        self.sph.gradient.get_or_insert(if consistent {
+            GradientKind::Voronoi
+        } else {
+            GradientKind::Kernel
+        });
+        self.sph.wall_contact.get_or_insert(if consistent {
+            WallContact::Spacing
+        } else {
+            WallContact::Clip
+        });
+        self.physics.pressure.get_or_insert(if consistent {
+            PressureKind::Replacement
+        } else {
+            PressureKind::Hibler79
+        });
+        self.time.integrator.get_or_insert(if consistent {
+            IntegratorKind::Implicit
+        } else {
+            IntegratorKind::Rkf45
         });
         let l = self.sph.length_scale_m.expect("just filled");
         fill(&mut self.sph.advect_length_m, l);

@@ -28,8 +28,10 @@ pub struct TimeConfig {
     pub max_substeps: usize,
     /// Neighbour lists are rebuilt at this interval, s (paper: once per day).
     pub neighbour_refresh_s: f64,
-    /// Time integrator of positions and velocities.
-    pub integrator: IntegratorKind,
+    /// Time integrator of positions and velocities; the default follows `sph.scheme`:
+    /// `"rkf45"` with the paper's, `"implicit"` with the consistent one, whose viscous regime
+    /// is too stiff for explicit steps.
+    pub integrator: Option<IntegratorKind>,
     /// Step-size controller of RKF45 and ROS2 (`elementary`, the classic 0.9 E^{−1/k} with
     /// k = 5 for RKF45 and 2 for ROS2, or `pi`, Gustafsson's proportional-integral one).
     pub step_control: StepControl,
@@ -52,6 +54,13 @@ pub struct TimeConfig {
     pub krylov_max_iterations: usize,
 }
 
+impl TimeConfig {
+    /// The time integrator (resolved).
+    pub fn integrator(&self) -> IntegratorKind {
+        self.integrator.expect("resolved")
+    }
+}
+
 impl Default for TimeConfig {
     fn default() -> Self {
         Self {
@@ -64,7 +73,7 @@ impl Default for TimeConfig {
             min_substep_s: 1.0,
             max_substeps: 20_000,
             neighbour_refresh_s: DAY_S,
-            integrator: IntegratorKind::Rkf45,
+            integrator: None,
             step_control: StepControl::Elementary,
             ros2_jacobian: Ros2Jacobian::Drag,
             implicit_step_s: 3600.0,

@@ -28,7 +28,7 @@ impl Config {
                 "config keys `time.picard_max_iterations` and `time.krylov_max_iterations` must be at least 1"
             );
         }
-        if t.integrator == IntegratorKind::Implicit
+        if t.integrator() == IntegratorKind::Implicit
             && self.sph.scheme != crate::config::Scheme::Consistent
         {
             bail!(
@@ -39,7 +39,7 @@ impl Config {
         if t.max_substeps == 0 {
             bail!("config key `time.max_substeps` must be at least 1");
         }
-        if t.integrator == IntegratorKind::Rkc && t.step_control != StepControl::Elementary {
+        if t.integrator() == IntegratorKind::Rkc && t.step_control != StepControl::Elementary {
             bail!(
                 "config key `time.step_control` = \"pi\" applies to `time.integrator` = \"rkf45\" \
                  or \"ros2\"; the RKC integrator has its own controller"

@@ -1038,7 +1038,7 @@ mod tests {
     use crate::base::numeric::test_rng as rng;
 
     /// A closed 300 × 200 km box of 25-km cells, every cell moved by up to ±0.3Δx, under the
-    /// consistent scheme with wall rule `wall`.
+    /// consistent scheme with wall rule `wall`, gradient `gradient` and the `"clip"` contact.
     fn pack(wall: WallKind, gradient: GradientKind, seed: &mut u64) -> crate::scenario::Initial {
         let toml = r#"
 [grid]
@@ -1061,7 +1061,10 @@ kind = "zero"
 "#;
         let mut cfg = Config::from_toml_str(toml, &["sph.scheme=\"consistent\"".into()]).unwrap();
         cfg.sph.wall = wall;
-        cfg.sph.gradient = gradient;
+        cfg.sph.gradient = Some(gradient);
+        // every cell within the clip radius touches: the jittered pack's cells stand up to
+        // 0.8Δx off the walls, where the spacing rule lets go of them
+        cfg.sph.wall_contact = Some(WallContact::Clip);
         assert_eq!(cfg.sph.scheme, Scheme::Consistent);
         let mut init = crate::scenario::build(&cfg).unwrap();
         let c = &mut init.cells;

@@ -392,12 +392,12 @@ impl Dynamics {
                 cfg.sph.support_m.expect("resolved"),
                 cfg.sph.hourglass,
                 cfg.sph.wall,
-                cfg.sph.gradient,
+                cfg.sph.gradient(),
                 &basin,
                 [cfg.grid.x0_m, cfg.grid.y0_m],
                 cfg.grid.dx_m,
             )
-            .with_contact(cfg.sph.wall_contact)
+            .with_contact(cfg.sph.wall_contact())
         });
         Dynamics {
             params,

@@ -373,7 +373,7 @@ mod tests {
         );
         let mut c = read(path, &[]).unwrap();
         let a = read("arctic-2024", &[]).unwrap();
-        assert_eq!(c.time.integrator, crate::config::IntegratorKind::Ros2);
+        assert_eq!(c.time.integrator(), crate::config::IntegratorKind::Ros2);
         assert_eq!(c.time.tol_velocity_ms, 0.1);
         assert_eq!(c.time.tol_position_m, 200.0);
         c.time.integrator = a.time.integrator;

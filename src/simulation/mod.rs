@@ -99,9 +99,9 @@ impl Simulation {
         }
         let t = &cfg.time;
         let rk = Integrator::new(
-            t.integrator,
+            t.integrator(),
             StepOptions {
-                h_initial: if t.integrator == crate::config::IntegratorKind::Implicit {
+                h_initial: if t.integrator() == crate::config::IntegratorKind::Implicit {
                     t.implicit_step_s
                 } else {
                     t.initial_substep_s
@@ -313,7 +313,7 @@ impl Simulation {
             };
             anyhow::Error::new(e).context(format!(
                 "the {:?} integrator failed in the full step starting at {} s (day {:.2}){at}",
-                self.cfg.time.integrator,
+                self.cfg.time.integrator(),
                 t0,
                 t0 / crate::config::DAY_S
             ))

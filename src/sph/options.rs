@@ -122,10 +122,12 @@ pub struct SphConfig {
     pub support_m: Option<f64>,
     /// How the consistent scheme's boundary particles move.
     pub wall: WallKind,
-    /// The consistent scheme's strain-rate operator **[choice]**.
-    pub gradient: GradientKind,
-    /// When a cell touches a coast under the Voronoi gradient **[choice]**.
-    pub wall_contact: WallContact,
+    /// The consistent scheme's strain-rate operator **[choice]** (resolved: `"voronoi"` with
+    /// the consistent scheme, `"kernel"` with the paper's, which reads neither).
+    pub gradient: Option<GradientKind>,
+    /// When a cell touches a coast under the Voronoi gradient **[choice]** (resolved:
+    /// `"spacing"` with the consistent scheme, `"clip"` with the paper's).
+    pub wall_contact: Option<WallContact>,
     /// The consistent scheme's hourglass control c: the pairwise damping, at c times the
     /// local shear viscosity, of the velocity differences the gradients do not explain
     /// (docs/model.md §13.3) **[choice]** 1.
@@ -189,8 +191,8 @@ impl Default for SphConfig {
             scheme: Scheme::default(),
             support_m: None,
             wall: WallKind::default(),
-            gradient: GradientKind::default(),
-            wall_contact: WallContact::default(),
+            gradient: None,
+            wall_contact: None,
             hourglass: 1.0,
             kernel: KernelKind::Gaussian,
             length_scale_m: None,
@@ -212,6 +214,16 @@ impl Default for SphConfig {
 }
 
 impl SphConfig {
+    /// The consistent scheme's strain-rate operator (resolved).
+    pub fn gradient(&self) -> GradientKind {
+        self.gradient.expect("resolved")
+    }
+
+    /// The Voronoi gradient's contact rule (resolved).
+    pub fn wall_contact(&self) -> WallContact {
+        self.wall_contact.expect("resolved")
+    }
+
     /// Whether velocities are smoothed once per full step (resolved).
     pub fn smooths_velocity(&self) -> bool {
         self.smooth_velocity.expect("resolved")
