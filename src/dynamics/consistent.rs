@@ -1037,9 +1037,14 @@ mod tests {
 
     use crate::base::numeric::test_rng as rng;
 
-    /// A closed 300 × 200 km box of 25-km cells, every cell moved by up to ±0.3Δx, under the
-    /// consistent scheme with wall rule `wall`, gradient `gradient` and the `"clip"` contact.
-    fn pack(wall: WallKind, gradient: GradientKind, seed: &mut u64) -> crate::scenario::Initial {
+    /// A closed 300 × 200 km box of 25-km cells on a lattice, compact ice at P* = 27.5 kPa with
+    /// the replacement pressure and no wind, under the consistent scheme with wall rule
+    /// `wall`, gradient `gradient` and contact `contact`.
+    fn boxed(
+        wall: WallKind,
+        gradient: GradientKind,
+        contact: WallContact,
+    ) -> crate::scenario::Initial {
         let toml = r#"
 [grid]
 nx = 12
@@ -1062,11 +1067,16 @@ kind = "zero"
         let mut cfg = Config::from_toml_str(toml, &["sph.scheme=\"consistent\"".into()]).unwrap();
         cfg.sph.wall = wall;
         cfg.sph.gradient = Some(gradient);
-        // every cell within the clip radius touches: the jittered pack's cells stand up to
-        // 0.8Δx off the walls, where the spacing rule lets go of them
-        cfg.sph.wall_contact = Some(WallContact::Clip);
+        cfg.sph.wall_contact = Some(contact);
         assert_eq!(cfg.sph.scheme, Scheme::Consistent);
-        let mut init = crate::scenario::build(&cfg).unwrap();
+        crate::scenario::build(&cfg).unwrap()
+    }
+
+    /// [`boxed`] with every cell moved by up to ±0.3Δx and the `"clip"` contact: every cell
+    /// within the clip radius touches (the jittered pack's cells stand up to 0.8Δx off the
+    /// walls, where the spacing rule lets go of them).
+    fn pack(wall: WallKind, gradient: GradientKind, seed: &mut u64) -> crate::scenario::Initial {
+        let mut init = boxed(wall, gradient, WallContact::Clip);
         let c = &mut init.cells;
         for i in 0..c.len() {
             c.x[i] += 7500.0 * rng(seed);
@@ -1133,6 +1143,32 @@ kind = "zero"
     }
 
     /// The Voronoi gradient meets the integration constraint next to the walls: a uniform
+    /// The force per area on each cell of `init` (N/m²) of the uniform isotropic stress −p I at
+    /// rest.
+    fn uniform_pressure_forces(init: &crate::scenario::Initial, p: f64) -> Vec<[f64; 2]> {
+        let scheme = init.dynamics.consistent.as_ref().unwrap();
+        let frame = scheme.frame(&init.cells.x, &init.cells.y);
+        let mut y = vec![];
+        init.cells.pack(&mut y);
+        let g = scheme.geometry(&frame, &init.cells, &y);
+        let n = init.cells.len();
+        let zero = vec![0.0; n];
+        let released = g.released(&zero, &zero);
+        let mut stress = vec![SymTensor::default(); g.operator().len()];
+        for s in &mut stress[..n] {
+            *s = SymTensor {
+                xx: -p,
+                yy: -p,
+                xy: 0.0,
+            };
+        }
+        g.cell_forces(&stress, &released)
+            .iter()
+            .zip(&init.cells.area)
+            .map(|(f, a)| [f[0] / a, f[1] / a])
+            .collect()
+    }
+
     /// isotropic stress (the pressure of compact 2-m ice) puts no force on any cell of a
     /// jittered pack filling a closed box, for both wall rules, while the kernel sums leave
     /// forces of the order of the wind's stress on the cells by the walls.
@@ -1147,25 +1183,8 @@ kind = "zero"
                 .enumerate()
             {
                 let init = pack(wall, grad, &mut seed);
-                let scheme = init.dynamics.consistent.as_ref().unwrap();
-                let frame = scheme.frame(&init.cells.x, &init.cells.y);
-                let mut y = vec![];
-                init.cells.pack(&mut y);
-                let g = scheme.geometry(&frame, &init.cells, &y);
-                let n = init.cells.len();
-                let zero = vec![0.0; n];
-                let released = g.released(&zero, &zero);
-                let mut stress = vec![SymTensor::default(); g.operator().len()];
-                for s in &mut stress[..n] {
-                    *s = SymTensor {
-                        xx: -p,
-                        yy: -p,
-                        xy: 0.0,
-                    };
-                }
-                let f = g.cell_forces(&stress, &released);
-                for (i, f) in f.iter().enumerate() {
-                    worst[k] = worst[k].max(f[0].hypot(f[1]) / init.cells.area[i]);
+                for f in uniform_pressure_forces(&init, p) {
+                    worst[k] = worst[k].max(f[0].hypot(f[1]));
                 }
             }
             // N/m²: the 10 m/s wind's stress is 0.156
@@ -1188,32 +1207,7 @@ kind = "zero"
         let mut seed = 33u64;
         let p = 2.0 * 27_500.0;
         for wall in [WallKind::NoSlip, WallKind::FreeSlip] {
-            let toml = r#"
-[grid]
-nx = 12
-ny = 8
-dx_m = 25000.0
-x0_m = 12500.0
-y0_m = 12500.0
-[domain]
-kind = "box"
-xmin_m = 0.0
-xmax_m = 300000.0
-ymin_m = 0.0
-ymax_m = 200000.0
-[physics]
-pressure = "replacement"
-p_star = 27500.0
-[wind]
-kind = "zero"
-[sph]
-scheme = "consistent"
-gradient = "voronoi"
-wall_contact = "spacing"
-"#;
-            let mut cfg = Config::from_toml_str(toml, &[]).unwrap();
-            cfg.sph.wall = wall;
-            let mut init = crate::scenario::build(&cfg).unwrap();
+            let mut init = boxed(wall, GradientKind::Voronoi, WallContact::Spacing);
             let c = &mut init.cells;
             let at_wall =
                 |x: f64, y: f64| !(25e3..=275e3).contains(&x) || !(25e3..=175e3).contains(&y);
@@ -1232,34 +1226,11 @@ wall_contact = "spacing"
                 c.area[i] *= 1.0 + 0.4 * rng(&mut seed);
             }
             let moved = moved.expect("a cell at (12.5, 87.5) km");
-            let forces = |init: &crate::scenario::Initial| {
-                let scheme = init.dynamics.consistent.as_ref().unwrap();
-                let frame = scheme.frame(&init.cells.x, &init.cells.y);
-                let mut y = vec![];
-                init.cells.pack(&mut y);
-                let g = scheme.geometry(&frame, &init.cells, &y);
-                let n = init.cells.len();
-                let zero = vec![0.0; n];
-                let released = g.released(&zero, &zero);
-                let mut stress = vec![SymTensor::default(); g.operator().len()];
-                for s in &mut stress[..n] {
-                    *s = SymTensor {
-                        xx: -p,
-                        yy: -p,
-                        xy: 0.0,
-                    };
-                }
-                let f = g.cell_forces(&stress, &released);
-                f.iter()
-                    .zip(&init.cells.area)
-                    .map(|(f, a)| [f[0] / a, f[1] / a])
-                    .collect::<Vec<_>>()
-            };
-            let held = forces(&init);
+            let held = uniform_pressure_forces(&init, p);
             let worst = held.iter().map(|f| f[0].hypot(f[1])).fold(0.0, f64::max);
             assert!(worst < 1e-12 * p / 25e3, "{wall:?}: {worst:e} N/m²");
             init.cells.x[moved] += 7500.0;
-            let f = forces(&init)[moved];
+            let f = uniform_pressure_forces(&init, p)[moved];
             // N/m²: P/Δx = 2.2, the 10 m/s wind's stress 0.156
             assert!(f[0] < -0.1 * p / 25e3, "{wall:?}: {f:?}");
         }
