@@ -1,7 +1,11 @@
-//! The driver of an implicit step (`time.integrator = "implicit"`): fixed steps of at most
-//! `step_s` that split each full step evenly, each solved by the system's own
+//! The driver of an implicit step (`time.integrator = "implicit"`): steps of at most `step_s`
+//! that split each full step evenly, each solved by the system's own
 //! [`OdeSystem::implicit_step`]; a step whose solve does not converge is retried at half the
-//! size, never accepted, down to h_min.
+//! size, never accepted, down to h_min. After a retried step the next ones start from the size
+//! that converged and double with each step that converges at once, back to the even split:
+//! a solve that fails costs its whole iteration budget, and going straight back to `step_s`
+//! after a hard step repeated that failure step after step. The sizes restart at `step_s` with
+//! every call (every full step), so a checkpoint between full steps needs no step state.
 
 use super::{IntegrateError, OdeSystem, StepStats};
 
@@ -53,10 +57,18 @@ impl Implicit {
         }
         let mut t = t0;
         let mut trial = y.to_vec();
+        // the size to try next, below `step_s` while recovering from a retried step
+        let mut next = self.step_s;
         while t < tout - 1e-9 {
             let left = tout - t;
-            let n = (left / self.step_s - 1e-9).ceil().max(1.0);
-            let mut h = left / n;
+            let mut h = if next < self.step_s && next < left {
+                // no sliver at the end: the last two steps share what is left
+                if left < 1.5 * next { 0.5 * left } else { next }
+            } else {
+                let n = (left / self.step_s - 1e-9).ceil().max(1.0);
+                left / n
+            };
+            let mut retried = false;
             loop {
                 trial.copy_from_slice(y);
                 match sys.implicit_step(t, h, &mut trial) {
@@ -82,6 +94,7 @@ impl Implicit {
                             });
                         }
                         h *= 0.5;
+                        retried = true;
                     }
                 }
             }
@@ -91,7 +104,89 @@ impl Implicit {
             stats.accepted += 1;
             stats.substeps.push(h);
             t += h;
+            next = if retried { h } else { 2.0 * h };
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// y' = 0, whose implicit solve converges only for steps of at most `limit` s while
+    /// t < `until`, counting its attempts.
+    struct Hard {
+        limit: f64,
+        until: f64,
+        attempts: Vec<(f64, f64, bool)>,
+    }
+
+    impl OdeSystem for Hard {
+        fn len(&self) -> usize {
+            1
+        }
+        fn rhs(&self, _t: f64, _y: &[f64], d: &mut [f64]) {
+            d[0] = 0.0;
+        }
+        fn implicit_step(
+            &mut self,
+            t: f64,
+            dt: f64,
+            _y: &mut [f64],
+        ) -> Option<Result<ImplicitReport, ImplicitFailure>> {
+            let ok = dt <= self.limit || t >= self.until;
+            self.attempts.push((t, dt, ok));
+            let report = ImplicitReport {
+                outer: 100,
+                ..Default::default()
+            };
+            Some(if ok {
+                Ok(report)
+            } else {
+                Err(ImplicitFailure {
+                    report,
+                    message: "no".into(),
+                })
+            })
+        }
+    }
+
+    /// Steps of 3600 s over a 12-h full step, the solve converging only at 900 s or less in the
+    /// first two hours: the first step fails at 3600 and 1800 s and converges at 900 s; after
+    /// it the sizes start from 900 s and double after each step that converges at once, so the
+    /// driver probes 1800 s every other step (3 more failures) until it converges beyond 2 h,
+    /// then splits the rest of the full step evenly and ends exactly at 12 h: 5 failed solves,
+    /// where returning to 3600 s after every step failed twice per 900-s step (16). The next
+    /// call starts at 3600 s again.
+    #[test]
+    fn after_a_retried_step_the_sizes_grow_back() {
+        let mut sys = Hard {
+            limit: 900.0,
+            until: 7200.0,
+            attempts: vec![],
+        };
+        let mut imp = Implicit {
+            step_s: 3600.0,
+            h_min: 1.0,
+        };
+        let mut stats = StepStats::default();
+        let mut y = [0.0];
+        imp.integrate(&mut sys, 0.0, 43_200.0, &mut y, &mut stats)
+            .unwrap();
+        let failed = sys.attempts.iter().filter(|a| !a.2).count();
+        assert_eq!(failed, 5, "{:?}", sys.attempts);
+        assert_eq!(stats.rejected, 5);
+        let mut want = vec![900.0; 8];
+        want.push(1800.0);
+        want.extend([3420.0; 10]);
+        assert_eq!(stats.substeps, want);
+        let end: f64 = stats.substeps.iter().sum();
+        assert!((end - 43_200.0).abs() < 1e-9, "{end}");
+        sys.attempts.clear();
+        sys.until = 0.0;
+        imp.integrate(&mut sys, 43_200.0, 86_400.0, &mut y, &mut stats)
+            .unwrap();
+        assert!(sys.attempts.iter().all(|a| a.1 == 3600.0 && a.2));
     }
 }
