@@ -652,12 +652,25 @@ impl Geometry {
     /// The law linearised at every cell's strain rate (see [`Rheology::viscosities`]), zero
     /// at the boundary particles (see [`Geometry::stresses`]).
     pub fn viscosities(&self, rheology: &dyn Rheology, strain: &[SymTensor]) -> Vec<Viscosities> {
+        self.viscosities_with(rheology, strain, None)
+    }
+
+    /// [`Rheology::viscosities_with`] at every cell, with its `unresolved` rate (none: zero,
+    /// the law at ε̇ alone), and zero at the boundary particles.
+    fn viscosities_with(
+        &self,
+        rheology: &dyn Rheology,
+        strain: &[SymTensor],
+        unresolved: Option<&[f64]>,
+    ) -> Vec<Viscosities> {
         let mut out: Vec<Viscosities> = strain[..self.n]
             .par_iter()
+            .enumerate()
             .zip(self.h.par_iter().zip(&self.a))
-            .map(|(e, (&h, &a))| {
+            .map(|((i, e), (&h, &a))| {
+                let d = unresolved.map_or(0.0, |r| r[i]);
                 rheology
-                    .viscosities(strain_rate(e), h, a.clamp(0.0, 1.0))
+                    .viscosities_with(strain_rate(e), d, h, a.clamp(0.0, 1.0))
                     .unwrap_or_default()
             })
             .collect();
@@ -681,18 +694,7 @@ impl Geometry {
     ) -> Vec<Viscosities> {
         let (uu, vv) = self.velocities(u, v, released);
         let rates = self.op.hourglass_rates(&uu, &vv, self.n);
-        let mut out: Vec<Viscosities> = strain[..self.n]
-            .par_iter()
-            .zip(&rates[..self.n])
-            .zip(self.h.par_iter().zip(&self.a))
-            .map(|((e, &d), (&h, &a))| {
-                rheology
-                    .viscosities_with(strain_rate(e), d, h, a.clamp(0.0, 1.0))
-                    .unwrap_or_default()
-            })
-            .collect();
-        out.resize(strain.len(), Viscosities::default());
-        out
+        self.viscosities_with(rheology, strain, Some(&rates))
     }
 
     /// Σ V σ:ε̇ over all particles (over the cells' Voronoi polygons Ā σ:ε̇), W.
@@ -1142,7 +1144,6 @@ kind = "zero"
         }
     }
 
-    /// The Voronoi gradient meets the integration constraint next to the walls: a uniform
     /// The force per area on each cell of `init` (N/m²) of the uniform isotropic stress −p I at
     /// rest.
     fn uniform_pressure_forces(init: &crate::scenario::Initial, p: f64) -> Vec<[f64; 2]> {
@@ -1169,6 +1170,7 @@ kind = "zero"
             .collect()
     }
 
+    /// The Voronoi gradient meets the integration constraint next to the walls: a uniform
     /// isotropic stress (the pressure of compact 2-m ice) puts no force on any cell of a
     /// jittered pack filling a closed box, for both wall rules, while the kernel sums leave
     /// forces of the order of the wind's stress on the cells by the walls.

@@ -916,9 +916,8 @@ impl Dynamics {
     }
 
     /// ∂(du/dt, dv/dt)/∂t of a cell at (x, y) with velocity `u`, thickness `h` and
-    /// compactness `a`: the
-    /// tendency of the wind and water stresses as the forcing fields change in time, by a
-    /// forward difference over 60 s (exact within a piece of the fields' piecewise-linear
+    /// compactness `a`: the tendency of the wind and water stresses as the forcing fields
+    /// change in time, by a forward difference over 60 s (exact within a piece of the fields' piecewise-linear
     /// time interpolation). A steady field ([`VectorField::is_steady`]) adds nothing and is
     /// not evaluated.
     pub fn forcing_tendency(

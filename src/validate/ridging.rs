@@ -61,7 +61,7 @@
 //! - **Largest speed** max_i √(u_i² + v_i²).
 //! - **Relative volume change** Σ a_i h_i/V₀ − 1, with V₀ the initial volume: h₀ L₀ W for
 //!   [`score`] with [`RidgingCase::initial_volume_m3`], the first record's Σ a h for
-//!   [`score_trajectories`].
+//!   [`score_trajectories`] unless it is given one.
 
 use anyhow::{Result, bail};
 
@@ -422,13 +422,14 @@ pub fn score(
     })
 }
 
-/// Score the last output time of a run's trajectories that holds cells, with the first
-/// record's volume as V₀ (a `crash-state.nc` holds one record: score it with [`score`] and
-/// [`RidgingCase::initial_volume_m3`] instead).
+/// Score the last output time of a run's trajectories that holds cells against the initial
+/// volume `initial_volume_m3`, or the first record's where `None` (a `crash-state.nc` holds
+/// only the last good state: give it [`RidgingCase::initial_volume_m3`]).
 pub fn score_trajectories(
     case: &RidgingCase,
     channel: &Channel,
     t: &Trajectories,
+    initial_volume_m3: Option<f64>,
 ) -> Result<RidgingScore> {
     let Some(last) = (0..t.times_s.len())
         .rev()
@@ -436,7 +437,7 @@ pub fn score_trajectories(
     else {
         bail!("the trajectories hold no cells");
     };
-    let v0 = Pack::from_trajectories(t, 0).volume();
+    let v0 = initial_volume_m3.unwrap_or_else(|| Pack::from_trajectories(t, 0).volume());
     score(case, channel, &Pack::from_trajectories(t, last), v0)
 }
 
@@ -711,13 +712,13 @@ mod tests {
         t.a = col(|p| &p.a);
         t.area = col(|p| &p.area);
         assert_eq!(Pack::from_trajectories(&t, 1), steady);
-        let s = score_trajectories(&c, &ch, &t).unwrap();
+        let s = score_trajectories(&c, &ch, &t, None).unwrap();
         assert!(s.ramp_rms_rel_error < 1e-13);
         assert!(s.volume_change_rel.abs() < 1e-14);
         assert!((s.upwind_edge_m - 210e3).abs() < 1e-6);
         let mut none = t.clone();
         none.x.iter_mut().for_each(|x| *x = f64::NAN);
-        assert!(score_trajectories(&c, &ch, &none).is_err());
+        assert!(score_trajectories(&c, &ch, &none, None).is_err());
     }
 
     #[test]

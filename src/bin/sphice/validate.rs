@@ -125,7 +125,7 @@ pub struct RidgingArgs {
 impl RidgingArgs {
     /// `sphice validate-ridging RUN_DIR`.
     pub fn execute(self) -> Result<()> {
-        use sphice::validate::ridging::{Pack, RidgingCase, score, score_trajectories};
+        use sphice::validate::ridging::{RidgingCase, score_trajectories};
         let dir = &self.run_dir;
         let cfg = sphice::config::Config::read(&dir.join("config.toml"), &[])
             .with_context(|| format!("{} is not a run directory", dir.display()))?;
@@ -141,13 +141,9 @@ impl RidgingArgs {
             dir.join("trajectories.nc")
         };
         let t = sphice::io::trajectories::Trajectories::read(&path)?;
-        let s = if crashed {
-            let last = Pack::from_trajectories(&t, t.times_s.len().saturating_sub(1));
-            score(&case, &channel, &last, case.initial_volume_m3(&channel))
-        } else {
-            score_trajectories(&case, &channel, &t)
-        }
-        .with_context(|| format!("scoring {}", path.display()))?;
+        let v0 = crashed.then(|| case.initial_volume_m3(&channel));
+        let s = score_trajectories(&case, &channel, &t, v0)
+            .with_context(|| format!("scoring {}", path.display()))?;
         let json = serde_json::to_string_pretty(&s)?;
         sphice::io::write_atomic(&dir.join("ridging.json"), json.as_bytes())?;
         eprintln!(
