@@ -43,12 +43,18 @@ fn every_map_type_renders_with_its_coastline() {
     let mean = dir.join("tracks_mean.png");
     maps(&dir, None, 2.0, true, &mean, false).unwrap();
     let field = dir.join("field.png");
-    sphice::plot::maps::plot_field(&dir, "h", Some("2024-01-02"), 50e3, &field, false).unwrap();
+    sphice::plot::maps::plot_field(&dir, "h", Some("2024-01-02"), 50e3, false, &field, false)
+        .unwrap();
+    // one day's deformation of the daily-mean velocity
+    let shear = dir.join("shear.png");
+    sphice::plot::maps::plot_field(&dir, "shear", Some("2024-01-01"), 50e3, true, &shear, false)
+        .unwrap();
     sphice::validate::validate_dir(&dir, None, None, &Default::default()).unwrap();
     for (f, size) in [
         (tracks.clone(), (1000, 1040)),
         (mean.clone(), (1000, 1040)),
         (field, (1100, 1000)),
+        (shear, (1100, 1000)),
         (dir.join("domain.png"), (0, 0)),
         (dir.join("validation_buoys.png"), (1000, 1040)),
     ] {

@@ -445,37 +445,67 @@ pub fn plot_trajectories(
     )
 }
 
-/// `sphice plot field`: a filled map of `var` (u, v, speed, h, a) at the output time nearest
-/// `time` (default the start), gridded at `spacing`.
+/// `sphice plot field`: a filled map of `var` (u, v, speed, h, a, or the divergence `div` and
+/// maximum shear rate `shear` of the gridded velocity, per day) gridded at `spacing`: at the
+/// output time nearest `time` (default the start), or with `daily` of the day whose middle is
+/// nearest (the daily-mean velocity of `sphice grid --daily`, mid-day h and A).
 pub fn plot_field(
     dir: &std::path::Path,
     var: &str,
     time: Option<&str>,
     spacing: f64,
+    daily: bool,
     out: &std::path::Path,
     svg: bool,
 ) -> Result<()> {
     use anyhow::bail;
     let (cfg, traj, geo) = read_run(dir)?;
-    let k = nearest_output(&traj, time)?;
     let basin = crate::scenario::basin(&cfg)?;
-    let g = crate::grid::grid_run(&cfg, &basin, &traj, spacing, None, &[k])?;
+    let (g, k, when) = if daily {
+        let g = crate::grid::grid_daily(&cfg, &basin, &traj, spacing, None)?;
+        let t = secs_of(&traj, time)?;
+        let k = (0..g.times_s.len())
+            .min_by(|&a, &b| {
+                (g.times_s[a] - t)
+                    .abs()
+                    .total_cmp(&(g.times_s[b] - t).abs())
+            })
+            .ok_or_else(|| anyhow::anyhow!("the run has no whole day"))?;
+        let day = traj.start + chrono::Duration::milliseconds((g.times_s[k] * 1e3) as i64);
+        (g, k, format!("the day of {}", day.format("%Y-%m-%d")))
+    } else {
+        let k = nearest_output(&traj, time)?;
+        let g = crate::grid::grid_run(&cfg, &basin, &traj, spacing, None, &[k])?;
+        (g, 0, crate::config::format_time(traj.time(k)))
+    };
+    let nn = g.grid.nx * g.grid.ny;
+    let at = |f: &[f64]| f[k * nn..(k + 1) * nn].to_vec();
+    let (u, v) = (at(&g.values[0]), at(&g.values[1]));
     let (values, label): (Vec<f64>, &str) = match var {
-        "u" => (g.values[0].clone(), "u (m/s, plane x)"),
-        "v" => (g.values[1].clone(), "v (m/s, plane y)"),
+        "u" => (u, "u (m/s, plane x)"),
+        "v" => (v, "v (m/s, plane y)"),
         "speed" => (
-            g.values[0]
-                .iter()
-                .zip(&g.values[1])
-                .map(|(a, b)| a.hypot(*b))
-                .collect(),
+            u.iter().zip(&v).map(|(a, b)| a.hypot(*b)).collect(),
             "ice speed (m/s)",
         ),
-        "h" => (g.values[2].clone(), "mean thickness h (m)"),
-        "a" => (g.values[3].clone(), "compactness A"),
-        other => bail!("unknown field `{other}`: expected u, v, speed, h or a"),
+        "h" => (at(&g.values[2]), "mean thickness h (m)"),
+        "a" => (at(&g.values[3]), "compactness A"),
+        "div" | "shear" => {
+            let [d, s] = crate::grid::deformation(&g.grid, &u, &v);
+            let per_day = |f: Vec<f64>| f.iter().map(|x| x * crate::config::DAY_S).collect();
+            if var == "div" {
+                (per_day(d), "divergence (1/day)")
+            } else {
+                (per_day(s), "maximum shear rate (1/day)")
+            }
+        }
+        other => bail!("unknown field `{other}`: expected u, v, speed, h, a, div or shear"),
     };
-    let date = crate::config::format_time(traj.time(k));
+    let label = if daily {
+        format!("daily-mean {label}")
+    } else {
+        label.to_string()
+    };
     super::render_to_file(
         out,
         (1100, 1000),
@@ -483,11 +513,11 @@ pub fn plot_field(
         &FieldMap {
             grid: g.grid,
             values: &values,
-            mask: &g.mask,
-            label: label.to_string(),
+            mask: &g.mask[k * nn..(k + 1) * nn],
+            label: label.clone(),
             geography: geo.as_ref(),
             title: format!(
-                "{}: {label} at {date}, {} km grid",
+                "{}: {label} at {when}, {} km grid",
                 cfg.scenario.name,
                 spacing / 1e3
             ),

@@ -47,11 +47,13 @@ pub enum Plot {
         #[arg(long)]
         svg: bool,
     },
-    /// A filled map of a gridded field (u, v, speed, h, a) at one output time.
+    /// A filled map of a gridded field (u, v, speed, h, a, div, shear) at one output time, or
+    /// of one day's mean with --daily.
     Field {
         /// A run directory.
         dir: PathBuf,
-        /// The field: u, v, speed, h or a.
+        /// The field: u, v, speed, h, a, or the deformation of the gridded velocity, per day: div
+        /// (divergence) or shear (maximum shear rate).
         #[arg(long, default_value = "h")]
         var: String,
         /// Time (ISO date or datetime; the nearest output is drawn; default the start).
@@ -60,6 +62,10 @@ pub enum Plot {
         /// Grid spacing: 25km, 50000, ...
         #[arg(long, default_value = "25km")]
         spacing: String,
+        /// The day's mean nearest --time: daily-mean velocity (displacement over the day),
+        /// mid-day h and A, as `sphice grid --daily` grids them.
+        #[arg(long)]
+        daily: bool,
         /// Output image (default DIR/field_VAR_TIME.png).
         #[arg(long)]
         out: Option<PathBuf>,
@@ -130,13 +136,15 @@ pub fn plot(what: Plot) -> Result<()> {
             var,
             time,
             spacing,
+            daily,
             out,
             svg,
         } => {
             let spacing = sphice::grid::parse_length(&spacing)?;
-            let stem = format!("field_{var}_{}", date_tag(time.as_deref()));
+            let daily_tag = if daily { "daily_" } else { "" };
+            let stem = format!("field_{daily_tag}{var}_{}", date_tag(time.as_deref()));
             let out = out.unwrap_or_else(|| image_in(&dir, &stem, svg));
-            sphice::plot::maps::plot_field(&dir, &var, time.as_deref(), spacing, &out, svg)?;
+            sphice::plot::maps::plot_field(&dir, &var, time.as_deref(), spacing, daily, &out, svg)?;
             eprintln!("[sphice] wrote {}", out.display());
             Ok(())
         }
