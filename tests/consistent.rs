@@ -2,7 +2,7 @@
 //! channel flow between no-slip walls, and compact ice at rest against a coast under an onshore
 //! wind. Both run the implicit solve on small boxes, in memory.
 
-use sphice::config::Config;
+use sphice::config::{Config, ImplicitMotion};
 use sphice::simulation::Simulation;
 
 /// A closed box `lx` × `ly` km filled with `dx`-km cells of h = `h` m, A = 1, the consistent
@@ -281,4 +281,92 @@ fn the_analytic_ridging_state_balances_the_wind_at_rest() {
         }
     }
     eprintln!("worst relative force error: {worst:.4}, on the ramp {worst_ramp:.4}");
+}
+
+/// The displacement of every cell of a 1000-km box of 100-km cells in free drift over day 2
+/// under the Hunke (2001) box wind (period 4 days; f = 1.46e-4 s⁻¹, the ocean at rest): from
+/// implicit steps of `step_s` moved by `motion`, or (`None`) from RKF45 at tight tolerances.
+fn box_drift_day2(step: Option<(f64, ImplicitMotion)>) -> Vec<[f64; 2]> {
+    let mut cfg = boxed(
+        1000.0,
+        1000.0,
+        100.0,
+        1.0,
+        "free-slip",
+        "voronoi",
+        "rheology = \"free-drift\"",
+    );
+    cfg.physics.coriolis_f = 1.46e-4;
+    cfg.wind = sphice::forcing::VectorFieldConfig::Box2001 { period_days: 4.0 };
+    match step {
+        Some((s, motion)) => {
+            cfg.time.implicit_step_s = s;
+            cfg.time.implicit_motion = motion;
+        }
+        None => {
+            cfg.time.integrator = Some(sphice::config::IntegratorKind::Rkf45);
+            cfg.time.tol_position_m = 1e-3;
+            cfg.time.tol_velocity_ms = 1e-8;
+        }
+    }
+    let mut sim = Simulation::new(cfg).unwrap();
+    let at = |sim: &Simulation| -> Vec<[f64; 2]> {
+        (0..sim.cells.len())
+            .map(|i| [sim.cells.x[i], sim.cells.y[i]])
+            .collect()
+    };
+    sim.full_step().unwrap();
+    sim.full_step().unwrap();
+    let x0 = at(&sim);
+    sim.full_step().unwrap();
+    sim.full_step().unwrap();
+    at(&sim)
+        .iter()
+        .zip(&x0)
+        .map(|(x, x0)| [x[0] - x0[0], x[1] - x0[1]])
+        .collect()
+}
+
+/// The implicit step against RKF45 on free drift under a changing wind (the day-2 displacement,
+/// about 11 km, of [`box_drift_day2`]): both motions converge at first order, the
+/// velocities being backward Euler's (their error, Δt/2 · τ u'' with τ the drag's time scale,
+/// integrates to first order in position), and the trapezoidal one is several times closer:
+/// it removes the quadrature error Δt/2 · (u_end − u_start) of moving with the end velocity.
+/// Measured RMS errors at 6 h, 3 h, 1.5 h: backward Euler 137, 66, 33 m; trapezoidal 40,
+/// 20, 9.5 m.
+#[test]
+fn the_implicit_motion_converges_to_rkf45() {
+    let reference = box_drift_day2(None);
+    let err = |motion| -> Vec<f64> {
+        [21_600.0, 10_800.0, 5_400.0]
+            .iter()
+            .map(|&h| {
+                let d = box_drift_day2(Some((h, motion)));
+                let s: f64 = d
+                    .iter()
+                    .zip(&reference)
+                    .map(|(a, b)| (a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2))
+                    .sum();
+                (s / d.len() as f64).sqrt()
+            })
+            .collect()
+    };
+    let (be, tr) = (
+        err(ImplicitMotion::BackwardEuler),
+        err(ImplicitMotion::Trapezoidal),
+    );
+    eprintln!("backward Euler {be:?}, trapezoidal {tr:?}");
+    for e in [&be, &tr] {
+        for k in 0..2 {
+            let order = (e[k] / e[k + 1]).log2();
+            assert!((0.9..1.3).contains(&order), "order {order} from {e:?}");
+        }
+    }
+    for k in 0..3 {
+        assert!(tr[k] < 0.4 * be[k], "trapezoidal {tr:?} against {be:?}");
+    }
+    // the day's displacement itself, against which these errors are small
+    let mean = reference.iter().map(|d| d[0].hypot(d[1])).sum::<f64>() / reference.len() as f64;
+    eprintln!("mean displacement {mean} m");
+    assert!(mean > 5e3, "{mean}");
 }

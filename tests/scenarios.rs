@@ -161,7 +161,7 @@ fn ridging_scenario_is_the_analytic_case() {
     let case = RidgingCase::default();
     let p = &cfg.physics;
     assert_eq!(
-        (p.p_star, p.ellipse_e, p.strength_c, p.delta_min),
+        (p.p_star(), p.ellipse_e, p.strength_c, p.delta_min),
         (case.p_star, case.ellipse_e, case.strength_c, case.delta_min)
     );
     assert_eq!(

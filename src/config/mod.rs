@@ -52,7 +52,7 @@ pub use crate::geo::{
     CoastDistanceKind, CoriolisKind, DomainConfig, DomainKind, EllipsoidKind, GeoConfig,
     OpenBoundary, ProjectionKind,
 };
-pub use crate::integrate::{IntegratorKind, Ros2Jacobian, StepControl};
+pub use crate::integrate::{ImplicitMotion, IntegratorKind, Ros2Jacobian, StepControl};
 pub use crate::rheology::{PressureKind, RheologyKind};
 pub use crate::sph::{
     AdvectKind, IceSmoothing, KernelKind, Scheme, SphConfig, StressInterpolation, StressRefKind,
@@ -240,6 +240,7 @@ mod tests {
                 c.physics.pressure,
                 c.time.integrator(),
                 c.physics.drag_area,
+                c.physics.p_star,
             )
         };
         let paper = Config::from_toml_str("", &[]).unwrap();
@@ -251,7 +252,8 @@ mod tests {
                 WallContact::Clip,
                 Some(PressureKind::Hibler79),
                 IntegratorKind::Rkf45,
-                Some(DragArea::Cell)
+                Some(DragArea::Cell),
+                Some(5000.0)
             )
         );
         let set = |extra: &[&str]| {
@@ -266,7 +268,8 @@ mod tests {
                 WallContact::Spacing,
                 Some(PressureKind::Replacement),
                 IntegratorKind::Implicit,
-                Some(DragArea::Ice)
+                Some(DragArea::Ice),
+                Some(27_500.0)
             )
         );
         let own = set(&[
@@ -275,6 +278,7 @@ mod tests {
             "physics.pressure=\"hibler79\"",
             "time.integrator=\"rkf45\"",
             "physics.drag_area=\"cell\"",
+            "physics.p_star=5000.0",
         ]);
         assert_eq!(keys(&own), keys(&paper));
     }
@@ -286,7 +290,7 @@ mod tests {
         assert_eq!(c.physics.cw, 0.0055);
         assert_eq!(c.physics.wind_turning_deg, 30.0);
         assert_eq!(c.physics.water_turning_deg, 25.0);
-        assert_eq!(c.physics.p_star, 5000.0);
+        assert_eq!(c.physics.p_star(), 5000.0);
         assert_eq!(c.physics.ellipse_e, 2.0);
         assert_eq!(c.sph.neighbours, 20);
         assert_eq!(c.length_scale(), 150e3);

@@ -19,8 +19,10 @@ pub struct PhysicsConfig {
     pub wind_turning_deg: f64,
     /// Water-stress turning angle β, degrees, counter-clockwise (Table 1: 25°).
     pub water_turning_deg: f64,
-    /// Ice strength constant P*, N/m² (Table 1: 5000).
-    pub p_star: f64,
+    /// Ice strength constant P*, N/m². The default follows `sph.scheme`: Table 1's 5000 with
+    /// the paper's sums, Hibler's (1979) 27 500 with the consistent scheme, whose stress is the
+    /// continuum's (docs/model.md §13.9).
+    pub p_star: Option<f64>,
     /// Yield-ellipse aspect ratio e (Table 1: 2).
     pub ellipse_e: f64,
     /// Strength concentration parameter C (Hibler 1979: 20).
@@ -79,7 +81,7 @@ impl Default for PhysicsConfig {
             cw: 0.0055,
             wind_turning_deg: 30.0,
             water_turning_deg: 25.0,
-            p_star: 5000.0,
+            p_star: None,
             ellipse_e: 2.0,
             strength_c: 20.0,
             rho_ice: 910.0,
@@ -107,12 +109,24 @@ impl Default for PhysicsConfig {
     }
 }
 
+/// Table 1's ice strength constant P*, N/m²: the paper's scheme's default.
+pub const PAPER_P_STAR: f64 = 5000.0;
+
+/// Hibler's (1979) ice strength constant P*, N/m²: the consistent scheme's default.
+pub const HIBLER_P_STAR: f64 = 27_500.0;
+
 impl PhysicsConfig {
+    /// P*, N/m² (resolved; the paper's where it is not, as in a bare
+    /// `PhysicsConfig::default()`).
+    pub fn p_star(&self) -> f64 {
+        self.p_star.unwrap_or(PAPER_P_STAR)
+    }
+
     /// The viscous-plastic law of these constants; the paper's pressure where `pressure` is
     /// not resolved (a bare `PhysicsConfig::default()`).
     pub fn viscous_plastic(&self) -> ViscousPlastic {
         ViscousPlastic {
-            p_star: self.p_star,
+            p_star: self.p_star(),
             e: self.ellipse_e,
             c: self.strength_c,
             zeta_max_factor: self.zeta_max_factor_s,

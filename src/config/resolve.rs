@@ -59,6 +59,13 @@ impl Config {
         } else {
             PressureKind::Hibler79
         });
+        // the consistent stress is the continuum's, so its strength is the continuum models'
+        // (Hibler 1979); Table 1's P* was set with the paper's sums
+        self.physics.p_star.get_or_insert(if consistent {
+            super::physics::HIBLER_P_STAR
+        } else {
+            super::physics::PAPER_P_STAR
+        });
         self.time.integrator.get_or_insert(if consistent {
             IntegratorKind::Implicit
         } else {

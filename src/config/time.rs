@@ -4,7 +4,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::base::time::DAY_S;
-use crate::integrate::{IntegratorKind, Ros2Jacobian, StepControl};
+use crate::integrate::{ImplicitMotion, IntegratorKind, Ros2Jacobian, StepControl};
 
 /// Time span, full step, RKF45 tolerances and guards (docs/model.md §8.1).
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
@@ -39,8 +39,14 @@ pub struct TimeConfig {
     /// drag and any nudging) or `drag-and-stress` (and the cell's own stress self-coupling
     /// where it damps).
     pub ros2_jacobian: Ros2Jacobian,
-    /// Largest step of `integrator = "implicit"`, s **[choice]** 3600.
+    /// Largest step of `integrator = "implicit"`, s **[choice]** 10 800 (3 h: the Arctic's
+    /// buoy scores move by 0.1 point of speed bias from 1-h steps, and positions by 0.4 km in
+    /// 5 days).
     pub implicit_step_s: f64,
+    /// How an implicit step moves the cells with its converged velocity: `trapezoidal` (the
+    /// mean of the step's start and end velocities, and of their divergences: second order)
+    /// or `backward-euler` (the end's: first order) **[choice]** `trapezoidal`.
+    pub implicit_motion: ImplicitMotion,
     /// Most outer (Picard) iterations of an implicit step before it is retried at half the
     /// size **[choice]** 100.
     pub picard_max_iterations: usize,
@@ -48,10 +54,13 @@ pub struct TimeConfig {
     /// this fraction of the RMS wind stress (at least 0.01 N/m²) **[choice]** 1e-3.
     pub picard_tol: f64,
     /// Each linear solve of an implicit step stops at this fraction of the outer residual
-    /// **[choice]** 0.01.
+    /// **[choice]** 0.1 (solving it more exactly does not save Picard iterations).
     pub krylov_tol: f64,
     /// Most BiCGSTAB iterations per linear solve **[choice]** 1000.
     pub krylov_max_iterations: usize,
+    /// How many recent Picard iterates Anderson acceleration combines into the next one
+    /// (0: plain Picard iterations) **[choice]** 5.
+    pub anderson_depth: usize,
 }
 
 impl TimeConfig {
@@ -76,11 +85,13 @@ impl Default for TimeConfig {
             integrator: None,
             step_control: StepControl::Elementary,
             ros2_jacobian: Ros2Jacobian::Drag,
-            implicit_step_s: 3600.0,
+            implicit_step_s: 10_800.0,
+            implicit_motion: ImplicitMotion::Trapezoidal,
             picard_max_iterations: 100,
             picard_tol: 1e-3,
-            krylov_tol: 1e-2,
+            krylov_tol: 0.1,
             krylov_max_iterations: 1000,
+            anderson_depth: 5,
         }
     }
 }

@@ -57,7 +57,7 @@ impl Config {
         let p = &self.physics;
         nonneg("physics.cg", p.cg)?;
         nonneg("physics.cw", p.cw)?;
-        nonneg("physics.p_star", p.p_star)?;
+        nonneg("physics.p_star", p.p_star())?;
         positive("physics.ellipse_e", p.ellipse_e)?;
         nonneg("physics.strength_c", p.strength_c)?;
         positive("physics.rho_ice", p.rho_ice)?;

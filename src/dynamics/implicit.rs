@@ -7,7 +7,7 @@
 //! follow from the divergence of the same operator ([`CellSystem`]'s `accepted`).
 
 use super::{CellSystem, EnergyBudget, Geometry, MomentumParams, drag_matrix, water_stress};
-use crate::integrate::{ImplicitFailure, ImplicitReport};
+use crate::integrate::{ImplicitFailure, ImplicitMotion, ImplicitReport};
 use crate::rheology::Viscosities;
 use crate::sph::{SymTensor, isotropic_viscous};
 
@@ -23,6 +23,10 @@ pub struct ImplicitSettings {
     pub krylov_tol: f64,
     /// Most BiCGSTAB iterations per linear solve.
     pub krylov_max: usize,
+    /// How the converged velocity moves the cells.
+    pub motion: ImplicitMotion,
+    /// The Picard iterates Anderson acceleration mixes (0: plain Picard).
+    pub anderson_depth: usize,
 }
 
 /// The per-cell constants of one step.
@@ -208,6 +212,115 @@ fn bicgstab(lin: &Linear, x: &mut Vec<[f64; 2]>, tol: f64, max: usize) -> (u64, 
     (max as u64, apps)
 }
 
+/// A velocity per cell, m/s (or a force per area, N/m²).
+type Field = Vec<[f64; 2]>;
+
+/// Anderson acceleration (type II, Walker & Ni 2011) of the fixed-point map u ↦ P(u), one
+/// Picard update: from the last `depth` differences of the updates f = P(u) − u and of P(u),
+/// the next iterate is P(u_k) − ΔP γ with γ = argmin ‖f_k − ΔF γ‖₂, the combination of the
+/// recent updates that best cancels the current one. It needs no derivatives, so the solve
+/// stays Picard's; the least-squares problem is solved by its normal equations with a small
+/// ridge, which is all a handful of columns needs.
+struct Anderson {
+    depth: usize,
+    /// The previous f and P(u).
+    prev: Option<(Field, Field)>,
+    /// Columns of ΔF and ΔP, oldest first.
+    df: Vec<Field>,
+    dp: Vec<Field>,
+}
+
+impl Anderson {
+    fn new(depth: usize) -> Self {
+        Anderson {
+            depth,
+            prev: None,
+            df: vec![],
+            dp: vec![],
+        }
+    }
+
+    /// Forget the history (after a backtrack: the iterates no longer follow the map).
+    fn reset(&mut self) {
+        self.prev = None;
+        self.df.clear();
+        self.dp.clear();
+    }
+
+    /// The next iterate from iterate `u` and its Picard update `p` = P(u).
+    fn next(&mut self, u: &[[f64; 2]], p: Field) -> Field {
+        if self.depth == 0 {
+            return p;
+        }
+        let f = axpy(&p, -1.0, u);
+        if let Some((f0, p0)) = self.prev.take() {
+            self.df.push(axpy(&f, -1.0, &f0));
+            self.dp.push(axpy(&p, -1.0, &p0));
+            if self.df.len() > self.depth {
+                self.df.remove(0);
+                self.dp.remove(0);
+            }
+        }
+        self.prev = Some((f.clone(), p.clone()));
+        let m = self.df.len();
+        if m == 0 {
+            return p;
+        }
+        // normal equations (ΔFᵀΔF + λ I) γ = ΔFᵀ f, λ a relative ridge
+        let mut a: Vec<Vec<f64>> = (self.df.iter())
+            .map(|x| self.df.iter().map(|y| dot(x, y)).collect())
+            .collect();
+        let b: Vec<f64> = self.df.iter().map(|x| dot(x, &f)).collect();
+        let scale = (0..m).map(|i| a[i][i]).fold(0.0, f64::max);
+        if !(scale > 0.0 && scale.is_finite()) {
+            return p;
+        }
+        for (i, row) in a.iter_mut().enumerate() {
+            row[i] += 1e-10 * scale;
+        }
+        let Some(gamma) = solve_spd(&a, &b) else {
+            return p;
+        };
+        let mut next = p;
+        for (g, col) in gamma.iter().zip(&self.dp) {
+            for (x, d) in next.iter_mut().zip(col) {
+                x[0] -= g * d[0];
+                x[1] -= g * d[1];
+            }
+        }
+        next
+    }
+}
+
+/// The solution of the small symmetric positive definite system `a` x = `b` by Cholesky, or
+/// `None` if it is not positive definite.
+fn solve_spd(a: &[Vec<f64>], b: &[f64]) -> Option<Vec<f64>> {
+    let m = b.len();
+    let mut l = vec![vec![0.0; m]; m];
+    for i in 0..m {
+        for j in 0..=i {
+            let s = a[i][j] - (0..j).map(|k| l[i][k] * l[j][k]).sum::<f64>();
+            if i == j {
+                if s.is_nan() || s <= 0.0 {
+                    return None;
+                }
+                l[i][i] = s.sqrt();
+            } else {
+                l[i][j] = s / l[j][j];
+            }
+        }
+    }
+    let mut z = vec![0.0; m];
+    for i in 0..m {
+        z[i] = (b[i] - (0..i).map(|k| l[i][k] * z[k]).sum::<f64>()) / l[i][i];
+    }
+    let mut x = vec![0.0; m];
+    for i in (0..m).rev() {
+        x[i] = (z[i] - (i + 1..m).map(|k| l[k][i] * x[k]).sum::<f64>()) / l[i][i];
+    }
+    Some(x)
+}
+
 impl CellSystem<'_> {
     /// The energy budget of a converged step to the cells' velocities `u`, with the wall's
     /// contact `released` of the step.
@@ -270,30 +383,56 @@ impl CellSystem<'_> {
         let p = &d.params;
         let n = self.cells.len();
         let t1 = t + dt;
-        let cells: Vec<CellConst> = (0..n)
-            .map(|i| {
-                let s = &y[4 * i..4 * i + 4];
-                let m = p.rho_ice * self.cells.h[i].max(p.h_min);
-                let a = self.cells.conc[i];
-                let tm = d.forcing_terms(t1, [s[0], s[1]], [s[2], s[3]], a, self.near_coast(i, y));
-                let (nudge, target) = match self.nudge.get(i) {
-                    Some(nu) => (m * nu.rate, nu.target),
-                    None => (0.0, [0.0; 2]),
-                };
-                CellConst {
-                    m,
-                    m_dt: m / dt,
-                    air: tm.air,
-                    coast: tm.coast,
-                    pull: [nudge * target[0], nudge * target[1]],
-                    nudge,
-                    uw: d.ocean.at(t1, s[0], s[1]),
-                    drag_weight: p.drag_area.weight(a),
-                    f: tm.f,
-                    u0: [s[2], s[3]],
+        let drift = |i: usize| self.nudge.get(i).map_or([0.0; 2], |nu| nu.drift);
+        // the velocity that moves cell i for the step's end velocity w: w itself, or its mean
+        // with the start's
+        let moving = |i: usize, w: [f64; 2]| {
+            let (s, dr) = (&y[4 * i..4 * i + 4], drift(i));
+            match settings.motion {
+                ImplicitMotion::BackwardEuler => [w[0] + dr[0], w[1] + dr[1]],
+                ImplicitMotion::Trapezoidal => {
+                    [0.5 * (w[0] + s[2]) + dr[0], 0.5 * (w[1] + s[3]) + dr[1]]
                 }
-            })
-            .collect();
+            }
+        };
+        // the forcing at t + Δt where the cells get to with the end velocities `u`: evaluated
+        // at the step's start positions instead, the cells would feel the wind of where they
+        // were, a first-order error in Δt whatever the quadrature of the motion
+        let consts = |u: &[[f64; 2]]| -> Vec<CellConst> {
+            let mut end = y.to_vec();
+            for (i, w) in u.iter().enumerate() {
+                let m = moving(i, *w);
+                end[4 * i] += dt * m[0];
+                end[4 * i + 1] += dt * m[1];
+            }
+            (0..n)
+                .map(|i| {
+                    let s = &y[4 * i..4 * i + 4];
+                    let at = [end[4 * i], end[4 * i + 1]];
+                    let m = p.rho_ice * self.cells.h[i].max(p.h_min);
+                    let a = self.cells.conc[i];
+                    let tm = d.forcing_terms(t1, at, [s[2], s[3]], a, self.near_coast(i, &end));
+                    let (nudge, target) = match self.nudge.get(i) {
+                        Some(nu) => (m * nu.rate, nu.target),
+                        None => (0.0, [0.0; 2]),
+                    };
+                    CellConst {
+                        m,
+                        m_dt: m / dt,
+                        air: tm.air,
+                        coast: tm.coast,
+                        pull: [nudge * target[0], nudge * target[1]],
+                        nudge,
+                        uw: d.ocean.at(t1, at[0], at[1]),
+                        drag_weight: p.drag_area.weight(a),
+                        f: tm.f,
+                        u0: [s[2], s[3]],
+                    }
+                })
+                .collect()
+        };
+        let start: Vec<[f64; 2]> = (0..n).map(|i| [y[4 * i + 2], y[4 * i + 3]]).collect();
+        let mut cells = consts(&start);
         let wind_rms = (cells
             .iter()
             .map(|c| {
@@ -304,7 +443,7 @@ impl CellSystem<'_> {
             / n.max(1) as f64)
             .sqrt();
         let reference = wind_rms.max(0.01);
-        let mut u: Vec<[f64; 2]> = cells.iter().map(|c| c.u0).collect();
+        let mut u = start;
         // the wall's contact (held or released) is decided at the step's start: switching it
         // between iterates would keep the iteration from converging
         let released = {
@@ -317,7 +456,13 @@ impl CellSystem<'_> {
         // the residual is halved back toward it (a backtracking line search along the update)
         let mut last: Option<(Vec<[f64; 2]>, f64)> = None;
         let mut backtracks = 0;
+        let mut anderson = Anderson::new(settings.anderson_depth);
+        let mut moved = false;
         loop {
+            if moved {
+                cells = consts(&u);
+            }
+            moved = true;
             // linearise at u
             let (uu, vv) = components(&u);
             let strain = g.strain_rates_with(&uu, &vv, &released);
@@ -415,6 +560,7 @@ impl CellSystem<'_> {
             {
                 backtracks += 1;
                 report.backtracks += 1;
+                anderson.reset();
                 for (ui, pi) in u.iter_mut().zip(prev) {
                     ui[0] = 0.5 * (ui[0] + pi[0]);
                     ui[1] = 0.5 * (ui[1] + pi[1]);
@@ -448,20 +594,122 @@ impl CellSystem<'_> {
             }
             last = Some((u.clone(), r));
             let tol = settings.krylov_tol * r * reference;
-            let (its, apps) = bicgstab(&lin, &mut u, tol, settings.krylov_max);
+            let mut p = u.clone();
+            let (its, apps) = bicgstab(&lin, &mut p, tol, settings.krylov_max);
+            u = anderson.next(&u, p);
             report.outer += 1;
             report.linear += its;
             report.applications += apps;
         }
         let e = self.step_energy(&g, &cells, &u, &released, dt);
         self.energy.get_or_insert_with(Default::default).add(&e);
-        for i in 0..n {
-            let drift = self.nudge.get(i).map_or([0.0; 2], |nu| nu.drift);
-            y[4 * i] += dt * (u[i][0] + drift[0]);
-            y[4 * i + 1] += dt * (u[i][1] + drift[1]);
+        // the trapezoidal continuity equation averages the start's divergence with the end's
+        let start_divergence = (settings.motion == ImplicitMotion::Trapezoidal).then(|| {
+            let (u0, v0): (Vec<f64>, Vec<f64>) = cells
+                .iter()
+                .enumerate()
+                .map(|(i, c)| (c.u0[0] + drift(i)[0], c.u0[1] + drift(i)[1]))
+                .unzip();
+            let e = g.strain_rates_with(&u0, &v0, &g.released(&u0, &v0));
+            e[..n].iter().map(|e| e.xx + e.yy).collect()
+        });
+        let motion: Vec<[f64; 2]> = (0..n).map(|i| moving(i, u[i])).collect();
+        self.start_divergence = start_divergence;
+        for (i, w) in motion.iter().enumerate() {
+            y[4 * i] += dt * w[0];
+            y[4 * i + 1] += dt * w[1];
             y[4 * i + 2] = u[i][0];
             y[4 * i + 3] = u[i][1];
         }
         Ok(report)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The linear contraction u ↦ M u + c on three cells, M with eigenvalues from 0.5 to 0.95
+    /// (a slow Picard iteration), and its fixed point.
+    fn contraction() -> (impl Fn(&[[f64; 2]]) -> Field, Field) {
+        let lambda = [0.5, 0.6, 0.7, 0.8, 0.9, 0.95];
+        // M = Q diag(λ) Qᵀ with Q a rotation in each (k, k + 3) plane, so M is not diagonal
+        let (cs, sn) = (0.8, 0.6);
+        let apply = move |x: &[f64; 6]| -> [f64; 6] {
+            let mut z = [0.0; 6];
+            for k in 0..3 {
+                z[k] = cs * x[k] + sn * x[k + 3];
+                z[k + 3] = -sn * x[k] + cs * x[k + 3];
+            }
+            for (z, l) in z.iter_mut().zip(lambda) {
+                *z *= l;
+            }
+            let mut y = [0.0; 6];
+            for k in 0..3 {
+                y[k] = cs * z[k] - sn * z[k + 3];
+                y[k + 3] = sn * z[k] + cs * z[k + 3];
+            }
+            y
+        };
+        let c = [1.0, -2.0, 0.5, 3.0, -1.0, 2.0];
+        let map = move |u: &[[f64; 2]]| -> Field {
+            let x = [u[0][0], u[0][1], u[1][0], u[1][1], u[2][0], u[2][1]];
+            let y = apply(&x);
+            (0..3)
+                .map(|i| [y[2 * i] + c[2 * i], y[2 * i + 1] + c[2 * i + 1]])
+                .collect()
+        };
+        // the fixed point by many plain iterations
+        let mut u: Field = vec![[0.0; 2]; 3];
+        for _ in 0..2000 {
+            u = map(&u);
+        }
+        (map, u)
+    }
+
+    fn distance(a: &[[f64; 2]], b: &[[f64; 2]]) -> f64 {
+        rms(&axpy(a, -1.0, b))
+    }
+
+    /// On a linear map Anderson acceleration with a depth of the dimension is a Krylov method
+    /// (Walker & Ni 2011): it reaches the fixed point in about as many iterations as there are
+    /// unknowns, where the plain iteration, contracting by 0.95 at worst, is still far off.
+    #[test]
+    fn anderson_reaches_a_linear_fixed_point_in_a_few_iterations() {
+        let (map, fixed) = contraction();
+        let mut plain: Field = vec![[0.0; 2]; 3];
+        let mut accelerated = plain.clone();
+        let mut aa = Anderson::new(6);
+        for _ in 0..10 {
+            plain = map(&plain);
+            let p = map(&accelerated);
+            accelerated = aa.next(&accelerated, p);
+        }
+        let scale = rms(&fixed);
+        assert!(distance(&accelerated, &fixed) < 1e-8 * scale);
+        assert!(distance(&plain, &fixed) > 0.1 * scale);
+        // depth 0 is the plain iteration
+        let mut none = Anderson::new(0);
+        let u = vec![[1.0, 2.0]; 3];
+        assert_eq!(none.next(&u, map(&u)), map(&u));
+    }
+
+    #[test]
+    fn cholesky_solves_a_small_spd_system() {
+        let a = vec![
+            vec![4.0, 2.0, 0.4],
+            vec![2.0, 5.0, 1.0],
+            vec![0.4, 1.0, 3.0],
+        ];
+        let x = [1.0, -2.0, 0.5];
+        let b: Vec<f64> = a
+            .iter()
+            .map(|r| r.iter().zip(&x).map(|(a, x)| a * x).sum())
+            .collect();
+        let got = solve_spd(&a, &b).unwrap();
+        for (g, x) in got.iter().zip(x) {
+            assert!((g - x).abs() < 1e-14, "{got:?}");
+        }
+        assert!(solve_spd(&[vec![1.0, 2.0], vec![2.0, 1.0]], &[1.0, 1.0]).is_none());
     }
 }

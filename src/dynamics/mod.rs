@@ -417,6 +417,8 @@ impl Dynamics {
                 picard_tol: cfg.time.picard_tol,
                 krylov_tol: cfg.time.krylov_tol,
                 krylov_max: cfg.time.krylov_max_iterations,
+                motion: cfg.time.implicit_motion,
+                anderson_depth: cfg.time.anderson_depth,
             },
             implicit_stress: cfg.time.ros2_jacobian == crate::config::Ros2Jacobian::DragAndStress,
             coriolis: CoriolisTable::new(Projection::from_section(&cfg.geo)),
@@ -1054,6 +1056,9 @@ pub struct CellSystem<'a> {
     pub frame: Option<Frame>,
     /// The energy budget of the implicit steps taken (`None` until one is).
     pub energy: Option<EnergyBudget>,
+    /// The cells' divergence at the start of the implicit step just solved, 1/s, when its
+    /// motion is trapezoidal: `accepted` averages it with the end's.
+    pub start_divergence: Option<Vec<f64>>,
 }
 
 impl<'a> CellSystem<'a> {
@@ -1135,6 +1140,7 @@ impl<'a> CellSystem<'a> {
             nudge: &[],
             frame,
             energy: None,
+            start_divergence: None,
         }
     }
 
@@ -1251,6 +1257,15 @@ impl OdeSystem for CellSystem<'_> {
                     .collect()
             }
             None => self.paper_divergence(y),
+        };
+        // a trapezoidal implicit step: the mean of the start's and the end's divergence
+        let div: Vec<f64> = match self.start_divergence.take() {
+            Some(d0) => div
+                .iter()
+                .zip(&d0)
+                .map(|(d1, d0)| 0.5 * (d0 + d1))
+                .collect(),
+            None => div,
         };
         let c = &mut *self.cells;
         for (i, &d) in div.iter().enumerate() {
@@ -1753,7 +1768,7 @@ kind = "zero"
         }
         let (_, pts) = state_of(&d, &init.cells);
         let nl = NeighbourLists::build(&pts.x, &pts.y, pts.n_cells, 20);
-        let want = -cfg.physics.p_star * g / 2.0;
+        let want = -cfg.physics.p_star() * g / 2.0;
         let (mut lo, mut hi) = (f64::MAX, f64::MIN);
         for j in 8..16 {
             for i in 8..16 {

@@ -19,6 +19,22 @@ pub enum Ros2Jacobian {
     DragAndStress,
 }
 
+/// How an implicit step (`time.integrator = "implicit"`) moves the cells with its converged
+/// velocity (`time.implicit_motion`, docs/model.md §13.6). The velocity is backward Euler
+/// either way; this is the quadrature of the positions and of the continuity equation.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum ImplicitMotion {
+    /// x ← x + Δt u^{n+1}, and h, A and areas with the divergence at the step's end: first
+    /// order in Δt.
+    BackwardEuler,
+    /// x ← x + Δt (u^n + u^{n+1})/2, and h, A and areas with the mean of the divergences at
+    /// the step's start and end: second order in Δt where the ice is near its momentum
+    /// balance (the drag's time scale, about half an hour, is shorter than the step).
+    #[default]
+    Trapezoidal,
+}
+
 /// The time integrator.
 #[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default)]
 #[serde(rename_all = "kebab-case")]

@@ -19,7 +19,7 @@ use thiserror::Error;
 mod implicit;
 mod kinds;
 pub use implicit::{Implicit, ImplicitFailure, ImplicitReport};
-pub use kinds::{IntegratorKind, Ros2Jacobian};
+pub use kinds::{ImplicitMotion, IntegratorKind, Ros2Jacobian};
 
 #[cfg(test)]
 mod contract_tests;

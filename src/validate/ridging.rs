@@ -145,7 +145,7 @@ impl RidgingCase {
         let p = &cfg.physics;
         let g = &cfg.grid;
         let case = RidgingCase {
-            p_star: p.p_star,
+            p_star: p.p_star(),
             strength_c: p.strength_c,
             ellipse_e: p.ellipse_e,
             delta_min: p.delta_min,
