@@ -51,7 +51,8 @@ pub struct TimeConfig {
     /// size **[choice]** 100.
     pub picard_max_iterations: usize,
     /// An implicit step has converged when the RMS momentum residual over the cells is at most
-    /// this fraction of the RMS wind stress (at least 0.01 N/m²) **[choice]** 1e-3.
+    /// this fraction of the RMS wind stress (at least 0.01 N/m²) **[choice]** 0.01 (the
+    /// Arctic's buoy scores are those of 1e-3 to the last digit, at a quarter of the cost).
     pub picard_tol: f64,
     /// Each linear solve of an implicit step stops at this fraction of the outer residual
     /// **[choice]** 0.1 (solving it more exactly does not save Picard iterations).
@@ -88,7 +89,7 @@ impl Default for TimeConfig {
             implicit_step_s: 10_800.0,
             implicit_motion: ImplicitMotion::Trapezoidal,
             picard_max_iterations: 100,
-            picard_tol: 1e-3,
+            picard_tol: 1e-2,
             krylov_tol: 0.1,
             krylov_max_iterations: 1000,
             anderson_depth: 5,
