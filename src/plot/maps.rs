@@ -280,7 +280,13 @@ fn read_run(
     let cfg = crate::config::Config::read(&dir.join("config.toml"), &[])
         .with_context(|| format!("{} is not a run directory", dir.display()))?;
     let traj = crate::io::trajectories::Trajectories::read(&dir.join("trajectories.nc"))?;
-    Ok((cfg, traj, run_geography(dir)?))
+    // an idealised plane has no place on the globe: its domain.geojson holds every point at
+    // the plane's nominal latitude and longitude, so the maps frame the cells instead
+    let geo = match cfg.geo.projection {
+        crate::geo::ProjectionKind::Plane => None,
+        crate::geo::ProjectionKind::PolarStereographic => run_geography(dir)?,
+    };
+    Ok((cfg, traj, geo))
 }
 
 /// Seconds since the run start of `when`, or the start.
