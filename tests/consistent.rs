@@ -370,3 +370,36 @@ fn the_implicit_motion_converges_to_rkf45() {
     eprintln!("mean displacement {mean} m");
     assert!(mean > 5e3, "{mean}");
 }
+
+/// Free drift into a corner (8, 6) m/s of wind over a 250 × 200 km box of 25-km cells): cells
+/// meet the walls' coastal force at its cut-off, and every implicit step converges at its first
+/// size, with no cell leaving the box. Evaluated at the cells' end positions, the coastal force
+/// jumped between the iterates of a cell at the cut, and this run stopped on day 1.5 at 1-s steps.
+#[test]
+fn free_drift_into_a_corner_converges_at_every_step() {
+    let mut cfg = boxed(
+        250.0,
+        200.0,
+        25.0,
+        1.0,
+        "no-slip",
+        "voronoi",
+        "rheology = \"free-drift\"",
+    );
+    cfg.wind = sphice::forcing::VectorFieldConfig::Uniform {
+        u_ms: 8.0,
+        v_ms: 6.0,
+    };
+    let sim = run(cfg, 4.0);
+    assert_eq!(sim.stats.rejected, 0, "{:?}", sim.stats.substeps);
+    let c = &sim.cells;
+    for i in 0..c.len() {
+        assert!(
+            (0.0..250e3).contains(&c.x[i]) && (0.0..200e3).contains(&c.y[i]),
+            "cell {} at ({}, {}) left the box",
+            c.id[i],
+            c.x[i],
+            c.y[i]
+        );
+    }
+}

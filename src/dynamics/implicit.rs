@@ -395,9 +395,18 @@ impl CellSystem<'_> {
                 }
             }
         };
-        // the forcing at t + Δt where the cells get to with the end velocities `u`: evaluated
-        // at the step's start positions instead, the cells would feel the wind of where they
-        // were, a first-order error in Δt whatever the quadrature of the motion
+        // the coastal force at the step's start: it stops penetration and is cut off at
+        // `physics.coast_force_rcut_m`, so at the end positions it would jump between iterates
+        // of a cell at the cut, and no step, however small, would converge
+        let coast: Vec<[f64; 2]> = (0..n)
+            .map(|i| match self.near_coast(i, y) {
+                true => d.coast_force(y[4 * i], y[4 * i + 1]),
+                false => [0.0; 2],
+            })
+            .collect();
+        // the wind, ocean and Coriolis terms at t + Δt where the cells get to with the end
+        // velocities `u`: at the step's start positions instead, the cells would feel the wind
+        // of where they were, a first-order error in Δt whatever the quadrature of the motion
         let consts = |u: &[[f64; 2]]| -> Vec<CellConst> {
             let mut end = y.to_vec();
             for (i, w) in u.iter().enumerate() {
@@ -411,7 +420,7 @@ impl CellSystem<'_> {
                     let at = [end[4 * i], end[4 * i + 1]];
                     let m = p.rho_ice * self.cells.h[i].max(p.h_min);
                     let a = self.cells.conc[i];
-                    let tm = d.forcing_terms(t1, at, [s[2], s[3]], a, self.near_coast(i, &end));
+                    let tm = d.forcing_terms(t1, at, [s[2], s[3]], a, false);
                     let (nudge, target) = match self.nudge.get(i) {
                         Some(nu) => (m * nu.rate, nu.target),
                         None => (0.0, [0.0; 2]),
@@ -420,7 +429,7 @@ impl CellSystem<'_> {
                         m,
                         m_dt: m / dt,
                         air: tm.air,
-                        coast: tm.coast,
+                        coast: coast[i],
                         pull: [nudge * target[0], nudge * target[1]],
                         nudge,
                         uw: d.ocean.at(t1, at[0], at[1]),
