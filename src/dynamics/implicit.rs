@@ -1,10 +1,12 @@
 //! The implicit step of the consistent scheme (`time.integrator = "implicit"`, docs/model.md
 //! §13.6): backward Euler in the velocities, with the internal stress, the water drag, the
-//! Coriolis term and any nudging at the new velocity, on the particle geometry of the step's
-//! start. Picard iterations freeze ζ, η, P_r and the drag coefficient at the latest iterate;
-//! each linear system is solved matrix-free by BiCGSTAB with the cells' 2×2 diagonal blocks
-//! as the preconditioner. The cells then move with the converged velocity, and h, A and areas
-//! follow from the divergence of the same operator ([`CellSystem`]'s `accepted`).
+//! Coriolis term and any nudging at the new velocity, the stress on the particle geometry of
+//! the step's start, the wind, ocean and Coriolis terms where the cells get to. Picard
+//! iterations, accelerated by Anderson mixing, freeze ζ, η, P_r and the drag coefficient at
+//! the latest iterate; each linear system is solved matrix-free by BiCGSTAB with the cells'
+//! 2×2 diagonal blocks as the preconditioner. The cells then move with the converged velocity
+//! (or its mean with the start's, `time.implicit_motion`), and h, A and areas follow from the
+//! divergence of the same operator ([`CellSystem`]'s `accepted`).
 
 use super::{CellSystem, EnergyBudget, Geometry, MomentumParams, drag_matrix, water_stress};
 use crate::integrate::{ImplicitFailure, ImplicitMotion, ImplicitReport};
@@ -399,9 +401,12 @@ impl CellSystem<'_> {
         // `physics.coast_force_rcut_m`, so at the end positions it would jump between iterates
         // of a cell at the cut, and no step, however small, would converge
         let coast: Vec<[f64; 2]> = (0..n)
-            .map(|i| match self.near_coast(i, y) {
-                true => d.coast_force(y[4 * i], y[4 * i + 1]),
-                false => [0.0; 2],
+            .map(|i| {
+                if self.near_coast(i, y) {
+                    d.coast_force(y[4 * i], y[4 * i + 1])
+                } else {
+                    [0.0; 2]
+                }
             })
             .collect();
         // the wind, ocean and Coriolis terms at t + Δt where the cells get to with the end
