@@ -174,6 +174,7 @@ impl ConsistentOperator {
         let r2max = radius * radius;
         let per: Vec<Row> = (0..n)
             .into_par_iter()
+            .with_min_len(super::PAR_MIN_LEN)
             .map(|i| {
                 let mut js: Vec<u32> = tree
                     .query(&entries[i])
@@ -253,6 +254,7 @@ impl ConsistentOperator {
         self.check_len(v.len());
         (0..self.len())
             .into_par_iter()
+            .with_min_len(super::PAR_MIN_LEN)
             .map(|i| sym(self.pair_sums::<SymTensor>(i, Some((u, v)), None).0))
             .collect()
     }
@@ -263,6 +265,7 @@ impl ConsistentOperator {
         self.check_len(stress.len());
         (0..self.len())
             .into_par_iter()
+            .with_min_len(super::PAR_MIN_LEN)
             .map(|i| self.pair_sums(i, None, Some(stress)).1)
             .collect()
     }
@@ -274,6 +277,7 @@ impl ConsistentOperator {
         self.check_len(stress.len());
         let (strain, force) = (0..self.len())
             .into_par_iter()
+            .with_min_len(super::PAR_MIN_LEN)
             .map(|i| {
                 let (g, f) = self.pair_sums(i, Some((u, v)), Some(stress));
                 (sym(g), f)
@@ -291,6 +295,7 @@ impl ConsistentOperator {
         self.check_len(visc.len());
         (0..self.len())
             .into_par_iter()
+            .with_min_len(super::PAR_MIN_LEN)
             .map(|k| {
                 let lk = self.corr[k];
                 let vk = self.vol[k];
@@ -323,6 +328,7 @@ impl ConsistentOperator {
         self.check_len(v.len());
         (0..self.len())
             .into_par_iter()
+            .with_min_len(super::PAR_MIN_LEN)
             .map(|i| self.pair_sums::<SymTensor>(i, Some((u, v)), None).0)
             .collect()
     }
@@ -350,6 +356,7 @@ impl ConsistentOperator {
         // per particle: the direct force Σ_j 2 κ e_ij, S_i = −Σ_j κ e_ij ⊗ r_ij and Φ_i
         let per: Vec<([f64; 2], [f64; 4], f64)> = (0..self.len())
             .into_par_iter()
+            .with_min_len(super::PAR_MIN_LEN)
             .map(|i| {
                 let (mut f, mut sm, mut phi) = ([0.0; 2], [0.0; 4], 0.0);
                 if i >= mobile {
@@ -423,6 +430,7 @@ impl ConsistentOperator {
         let grad = self.velocity_gradients(u, v);
         (0..self.len())
             .into_par_iter()
+            .with_min_len(super::PAR_MIN_LEN)
             .map(|i| {
                 if i >= mobile {
                     return 0.0;
@@ -446,6 +454,7 @@ impl ConsistentOperator {
         self.check_len(eta.len());
         (0..self.len())
             .into_par_iter()
+            .with_min_len(super::PAR_MIN_LEN)
             .map(|i| {
                 if i >= mobile {
                     return 0.0;
@@ -473,6 +482,7 @@ impl ConsistentOperator {
         self.check_len(stress.len());
         (0..self.len())
             .into_par_iter()
+            .with_min_len(super::PAR_MIN_LEN)
             .map(|i| self.pair_sums(i, None, Some(stress)).1)
             .collect()
     }

@@ -24,6 +24,12 @@ pub use options::{
 pub use voronoi::VoronoiOperator;
 pub use wendland::Wendland;
 
+/// The fewest particles a parallel task of the consistent and Voronoi operators takes: their
+/// per-particle sums cost about a microsecond, and splitting a few hundred of them into single
+/// tasks spent more time in rayon's scheduling than in the sums. Each particle's result is its
+/// own, so the split does not change a bit.
+const PAR_MIN_LEN: usize = 64;
+
 /// A radially symmetric SPH kernel of unit area.
 pub trait Kernel: Sync + Send {
     /// W at squared distance `r2`, 1/m².

@@ -70,6 +70,7 @@ impl VoronoiOperator {
         let cols = x.len();
         let rows: Vec<Row> = (0..n)
             .into_par_iter()
+            .with_min_len(super::PAR_MIN_LEN)
             .map(|i| row(i, x, y, radius, candidates(i), midpoint_from))
             .collect();
         let mut op = VoronoiOperator {
@@ -140,6 +141,7 @@ impl VoronoiOperator {
         );
         (0..self.len())
             .into_par_iter()
+            .with_min_len(super::PAR_MIN_LEN)
             .map(|i| {
                 let mut g = [0.0; 4];
                 for p in self.start[i]..self.start[i + 1] {
@@ -172,6 +174,7 @@ impl VoronoiOperator {
         assert_eq!(stress.len(), self.len(), "one stress per cell");
         (0..self.cols)
             .into_par_iter()
+            .with_min_len(super::PAR_MIN_LEN)
             .map(|k| {
                 let mut f = [0.0; 2];
                 for q in self.t_start[k]..self.t_start[k + 1] {
@@ -192,6 +195,7 @@ impl VoronoiOperator {
         assert_eq!(visc.len(), self.len(), "one viscosity per cell");
         (0..self.cols)
             .into_par_iter()
+            .with_min_len(super::PAR_MIN_LEN)
             .map(|k| {
                 let mut d = SymTensor::default();
                 for q in self.t_start[k]..self.t_start[k + 1] {
