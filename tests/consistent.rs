@@ -61,6 +61,20 @@ kind = "zero"
     Config::from_toml_str(&toml, &[]).unwrap()
 }
 
+/// Every cell of `sim` inside the box [0, `lx`) × [0, `ly`), m (`what` names the case).
+fn assert_in_box(sim: &Simulation, lx: f64, ly: f64, what: &str) {
+    let c = &sim.cells;
+    for i in 0..c.len() {
+        assert!(
+            (0.0..lx).contains(&c.x[i]) && (0.0..ly).contains(&c.y[i]),
+            "{what}: cell {} at ({}, {}) left the box",
+            c.id[i],
+            c.x[i],
+            c.y[i]
+        );
+    }
+}
+
 /// Run `days` of model time in memory.
 fn run(cfg: Config, days: f64) -> Simulation {
     let mut sim = Simulation::new(cfg).unwrap();
@@ -164,15 +178,7 @@ fn ice_at_rest_against_a_coast_stays_at_rest() {
             .map(|i| c.u[i].hypot(c.v[i]))
             .fold(0.0, f64::max);
         assert!(top < 1e-3, "{wall} {gradient}: a cell moves at {top} m/s");
-        for i in 0..c.len() {
-            assert!(
-                (0.0..250e3).contains(&c.x[i]) && (0.0..200e3).contains(&c.y[i]),
-                "{wall} {gradient}: cell {} at ({}, {}) left the box",
-                c.id[i],
-                c.x[i],
-                c.y[i]
-            );
-        }
+        assert_in_box(&sim, 250e3, 200e3, &format!("{wall} {gradient}"));
         let v = c.volume();
         assert!(
             (v - v0).abs() < 1e-9 * v0,
@@ -392,14 +398,5 @@ fn free_drift_into_a_corner_converges_at_every_step() {
     };
     let sim = run(cfg, 4.0);
     assert_eq!(sim.stats.rejected, 0, "{:?}", sim.stats.substeps);
-    let c = &sim.cells;
-    for i in 0..c.len() {
-        assert!(
-            (0.0..250e3).contains(&c.x[i]) && (0.0..200e3).contains(&c.y[i]),
-            "cell {} at ({}, {}) left the box",
-            c.id[i],
-            c.x[i],
-            c.y[i]
-        );
-    }
+    assert_in_box(&sim, 250e3, 200e3, "free drift into a corner");
 }

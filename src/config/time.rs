@@ -44,8 +44,9 @@ pub struct TimeConfig {
     /// 5 days).
     pub implicit_step_s: f64,
     /// How an implicit step moves the cells with its converged velocity: `trapezoidal` (the
-    /// mean of the step's start and end velocities, and of their divergences: second order)
-    /// or `backward-euler` (the end's: first order) **[choice]** `trapezoidal`.
+    /// mean of the step's start and end velocities, and of their divergences) or
+    /// `backward-euler` (the end's); both first order, the trapezoidal one with about half the
+    /// position error **[choice]** `trapezoidal`.
     pub implicit_motion: ImplicitMotion,
     /// Most outer (Picard) iterations of an implicit step before it is retried at half the
     /// size **[choice]** 100.

@@ -25,12 +25,12 @@ pub enum Ros2Jacobian {
 #[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default)]
 #[serde(rename_all = "kebab-case")]
 pub enum ImplicitMotion {
-    /// x ← x + Δt u^{n+1}, and h, A and areas with the divergence at the step's end: first
-    /// order in Δt.
+    /// x ← x + Δt u^{n+1}, and h, A and areas with the divergence at the step's end.
     BackwardEuler,
     /// x ← x + Δt (u^n + u^{n+1})/2, and h, A and areas with the mean of the divergences at
-    /// the step's start and end: second order in Δt where the ice is near its momentum
-    /// balance (the drag's time scale, about half an hour, is shorter than the step).
+    /// the step's start and end. It removes the quadrature error of moving with the end
+    /// velocity; the backward-Euler velocities keep it first order in Δt, with about half the
+    /// position error (docs/model.md §13.6).
     #[default]
     Trapezoidal,
 }

@@ -343,14 +343,13 @@ fn nearest_output(
     traj: &crate::io::trajectories::Trajectories,
     when: Option<&str>,
 ) -> Result<usize> {
-    let t = secs_of(traj, when)?;
-    (0..traj.times_s.len())
-        .min_by(|&a, &b| {
-            (traj.times_s[a] - t)
-                .abs()
-                .total_cmp(&(traj.times_s[b] - t).abs())
-        })
+    nearest(&traj.times_s, secs_of(traj, when)?)
         .ok_or_else(|| anyhow::anyhow!("the run has no output times"))
+}
+
+/// The index of the time in `times` nearest `t`, or `None` if there is none.
+fn nearest(times: &[f64], t: f64) -> Option<usize> {
+    (0..times.len()).min_by(|&a, &b| (times[a] - t).abs().total_cmp(&(times[b] - t).abs()))
 }
 
 /// `sphice plot trajectories`: every cell's track from `from` (default the start) over `days`,
@@ -469,13 +468,7 @@ pub fn plot_field(
     let basin = crate::scenario::basin(&cfg)?;
     let (g, k, when) = if daily {
         let g = crate::grid::grid_daily(&cfg, &basin, &traj, spacing, None)?;
-        let t = secs_of(&traj, time)?;
-        let k = (0..g.times_s.len())
-            .min_by(|&a, &b| {
-                (g.times_s[a] - t)
-                    .abs()
-                    .total_cmp(&(g.times_s[b] - t).abs())
-            })
+        let k = nearest(&g.times_s, secs_of(&traj, time)?)
             .ok_or_else(|| anyhow::anyhow!("the run has no whole day"))?;
         let day = traj.start + chrono::Duration::milliseconds((g.times_s[k] * 1e3) as i64);
         (g, k, format!("the day of {}", day.format("%Y-%m-%d")))
