@@ -400,3 +400,57 @@ fn free_drift_into_a_corner_converges_at_every_step() {
     assert_eq!(sim.stats.rejected, 0, "{:?}", sim.stats.substeps);
     assert_in_box(&sim, 250e3, 200e3, "free drift into a corner");
 }
+
+/// The sparse-LU preconditioner changes how the implicit steps' linear systems are solved, not
+/// what they solve: two days of the ridging channel (compact ice pushed onto the wall, plastic
+/// flow from the first step) in the same 1-h steps, converged to a tight `time.picard_tol`,
+/// end within 1 m of the block-Jacobi run at every cell (measured: 1 mm, with the ice moved
+/// 28 km), and the LU needs less than a third of the BiCGSTAB iterations (measured: 367
+/// against 2 732).
+#[test]
+fn the_sparse_lu_preconditioner_solves_the_same_steps_in_fewer_iterations() {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/scenarios/ridging-consistent.toml"
+    );
+    let run_with = |pre: &str| {
+        let set = [
+            format!("time.implicit_preconditioner=\"{pre}\""),
+            "time.picard_tol=1e-5".to_string(),
+            // steps short enough that none is retried, so both runs take the same steps
+            "time.implicit_step_s=3600".to_string(),
+        ];
+        let cfg = sphice::scenario::read(path, &set).unwrap();
+        run(cfg, 2.0)
+    };
+    let lu = run_with("sparse-lu");
+    let jacobi = run_with("block-jacobi");
+    let (a, b) = (&lu.cells, &jacobi.cells);
+    assert_eq!(a.id, b.id);
+    let worst = (0..a.len())
+        .map(|i| (a.x[i] - b.x[i]).hypot(a.y[i] - b.y[i]))
+        .fold(0.0, f64::max);
+    let moved = (0..a.len())
+        .map(|i| (a.x[i] - a.origin[i].xy[0]).abs())
+        .fold(0.0, f64::max);
+    eprintln!(
+        "largest position difference {worst:.3} m (the ice moved up to {moved:.0} m); linear iterations {} (LU) and {} (Jacobi), \
+         outer {} and {}",
+        lu.stats.linear_iterations,
+        jacobi.stats.linear_iterations,
+        lu.stats.outer_iterations,
+        jacobi.stats.outer_iterations
+    );
+    assert_eq!((lu.stats.rejected, jacobi.stats.rejected), (0, 0));
+    assert_eq!(lu.stats.accepted, jacobi.stats.accepted);
+    assert!(worst < 1.0, "{worst} m");
+    assert!(
+        3 * lu.stats.linear_iterations < jacobi.stats.linear_iterations,
+        "{} against {}",
+        lu.stats.linear_iterations,
+        jacobi.stats.linear_iterations
+    );
+    assert!(lu.stats.factorisations > 0);
+    // the pack did move: the case is not the trivial one of ice at rest
+    assert!(moved > 1e3, "the ice moved {moved} m at most");
+}

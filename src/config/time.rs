@@ -4,7 +4,9 @@
 use serde::{Deserialize, Serialize};
 
 use crate::base::time::DAY_S;
-use crate::integrate::{ImplicitMotion, IntegratorKind, Ros2Jacobian, StepControl};
+use crate::integrate::{
+    ImplicitMotion, ImplicitPreconditioner, IntegratorKind, Ros2Jacobian, StepControl,
+};
 
 /// Time span, full step, RKF45 tolerances and guards (docs/model.md §8.1).
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
@@ -60,6 +62,13 @@ pub struct TimeConfig {
     pub krylov_tol: f64,
     /// Most BiCGSTAB iterations per linear solve **[choice]** 1000.
     pub krylov_max_iterations: usize,
+    /// The linear solves' preconditioner: `sparse-lu` (a sparse LU of the assembled operator)
+    /// or `block-jacobi` (each cell's 2×2 diagonal block) **[choice]** `sparse-lu`.
+    pub implicit_preconditioner: ImplicitPreconditioner,
+    /// Most halvings of one Picard update that raised the residual (a backtracking line
+    /// search; 0: none) **[choice]** 4 (none is faster on the Arctic and in the ridging test,
+    /// but three times slower on the Mehlmann test, whose steps then fail and are retried).
+    pub picard_backtracks: usize,
     /// How many recent Picard iterates Anderson acceleration combines into the next one
     /// (0: plain Picard iterations) **[choice]** 5.
     pub anderson_depth: usize,
@@ -93,7 +102,9 @@ impl Default for TimeConfig {
             picard_tol: 1e-2,
             krylov_tol: 0.1,
             krylov_max_iterations: 1000,
+            implicit_preconditioner: ImplicitPreconditioner::SparseLu,
             anderson_depth: 5,
+            picard_backtracks: 4,
         }
     }
 }

@@ -14,6 +14,10 @@
 //! instead, over the cells and their mirror images across the coast (the walls); the boundary
 //! lattice then serves the hourglass control only.
 
+mod matrix;
+
+pub use matrix::BlockMatrix;
+
 use kiddo::{ImmutableKdTree, SquaredEuclidean};
 use rayon::prelude::*;
 
@@ -1033,7 +1037,7 @@ fn boundary_lattice(basin: &Basin, origin: [f64; 2], dx: f64, b: f64, depth: f64
 }
 
 #[cfg(test)]
-mod tests {
+pub(super) mod tests {
     use super::*;
     use crate::config::{Config, Scheme};
 
@@ -1077,7 +1081,11 @@ kind = "zero"
     /// [`boxed`] with every cell moved by up to ±0.3Δx and the `"clip"` contact: every cell
     /// within the clip radius touches (the jittered pack's cells stand up to 0.8Δx off the
     /// walls, where the spacing rule lets go of them).
-    fn pack(wall: WallKind, gradient: GradientKind, seed: &mut u64) -> crate::scenario::Initial {
+    pub(super) fn pack(
+        wall: WallKind,
+        gradient: GradientKind,
+        seed: &mut u64,
+    ) -> crate::scenario::Initial {
         let mut init = boxed(wall, gradient, WallContact::Clip);
         let c = &mut init.cells;
         for i in 0..c.len() {

@@ -3,13 +3,19 @@
 //! Coriolis term and any nudging at the new velocity, the stress on the particle geometry of
 //! the step's start, the wind, ocean and Coriolis terms where the cells get to. Picard
 //! iterations, accelerated by Anderson mixing, freeze ζ, η, P_r and the drag coefficient at
-//! the latest iterate; each linear system is solved matrix-free by BiCGSTAB with the cells'
-//! 2×2 diagonal blocks as the preconditioner. The cells then move with the converged velocity
+//! the latest iterate; each linear system is solved matrix-free by BiCGSTAB, preconditioned
+//! by a sparse LU of the assembled operator ([`super::BlockMatrix`], `time.implicit_preconditioner`)
+//! or by the cells' 2×2 diagonal blocks. The cells then move with the converged velocity
 //! (or its mean with the start's, `time.implicit_motion`), and h, A and areas follow from the
 //! divergence of the same operator ([`CellSystem`]'s `accepted`).
 
+use faer::MatMut;
+use faer::linalg::solvers::Solve;
+use faer::sparse::linalg::solvers::{Lu, SymbolicLu};
+use faer::sparse::{Argsort, Pair, SparseColMat, SymbolicSparseColMat};
+
 use super::{CellSystem, EnergyBudget, Geometry, MomentumParams, drag_matrix, water_stress};
-use crate::integrate::{ImplicitFailure, ImplicitMotion, ImplicitReport};
+use crate::integrate::{ImplicitFailure, ImplicitMotion, ImplicitPreconditioner, ImplicitReport};
 use crate::rheology::Viscosities;
 use crate::sph::{SymTensor, isotropic_viscous};
 
@@ -29,6 +35,10 @@ pub struct ImplicitSettings {
     pub motion: ImplicitMotion,
     /// The Picard iterates Anderson acceleration mixes (0: plain Picard).
     pub anderson_depth: usize,
+    /// The linear solves' preconditioner.
+    pub preconditioner: ImplicitPreconditioner,
+    /// Most halvings of one Picard update that raised the residual.
+    pub backtracks: usize,
 }
 
 /// The per-cell constants of one step.
@@ -88,8 +98,73 @@ struct Linear<'a> {
     released: Vec<bool>,
     /// Right-hand side per cell, N/m².
     b: Vec<[f64; 2]>,
+    /// The preconditioner.
+    pre: Preconditioner<'a>,
+}
+
+/// An approximate inverse of a [`Linear`]'s operator.
+enum Preconditioner<'a> {
     /// Inverse diagonal blocks per cell.
-    pre: Vec<[[f64; 2]; 2]>,
+    Blocks(Vec<[[f64; 2]; 2]>),
+    /// The LU factors of the assembled operator (see [`Pattern`]), perhaps of an earlier
+    /// iterate of the step.
+    Lu(&'a Lu<usize, f64>),
+}
+
+/// A linear solve that needed more BiCGSTAB iterations than this refactorises the assembled
+/// operator at the next Picard iterate; until then the factors of an earlier iterate serve.
+const REFACTOR_AFTER: u64 = 3;
+
+/// The sparsity of the assembled operator of one step and its symbolic LU: the geometry and
+/// the wall's contact are those of the step's start, so every Picard iteration has the same
+/// pattern and refactorises the values only.
+struct Pattern {
+    matrix: SymbolicSparseColMat<usize>,
+    order: Argsort<usize>,
+    lu: SymbolicLu<usize>,
+}
+
+/// The scalar entries (row, column, value) of the assembled operator D + K/V: the cells'
+/// 2×2 blocks `diag` of inertia, drag, nudging and Coriolis, and the stress matrix `k` per
+/// area `vol`; in a fixed order, so the pattern of one step's iterations is the same.
+fn entries(
+    k: &super::BlockMatrix,
+    diag: &[[[f64; 2]; 2]],
+    vol: &[f64],
+) -> Vec<(usize, usize, f64)> {
+    let mut out = Vec::new();
+    let mut block = |i: usize, j: usize, b: &[[f64; 2]; 2], scale: f64| {
+        for (r, row) in b.iter().enumerate() {
+            for (c, x) in row.iter().enumerate() {
+                out.push((2 * i + r, 2 * j + c, x * scale));
+            }
+        }
+    };
+    for (i, row) in k.rows.iter().enumerate() {
+        for (j, b) in row {
+            block(i, *j as usize, b, 1.0 / vol[i]);
+        }
+        block(i, i, &diag[i], 1.0);
+    }
+    out
+}
+
+impl Pattern {
+    fn new(n: usize, e: &[(usize, usize, f64)]) -> Option<Self> {
+        let idx: Vec<Pair<usize, usize>> =
+            e.iter().map(|&(row, col, _)| Pair { row, col }).collect();
+        let (matrix, order) =
+            SymbolicSparseColMat::try_new_from_indices(2 * n, 2 * n, &idx).ok()?;
+        let lu = SymbolicLu::try_new(matrix.as_ref()).ok()?;
+        Some(Pattern { matrix, order, lu })
+    }
+
+    /// The LU factors of the entries `e` (of this pattern), or `None` if singular.
+    fn factorise(&self, e: &[(usize, usize, f64)]) -> Option<Lu<usize, f64>> {
+        let vals: Vec<f64> = e.iter().map(|x| x.2).collect();
+        let m = SparseColMat::new_from_argsort(self.matrix.clone(), &self.order, &vals).ok()?;
+        Lu::try_new_with_symbolic(self.lu.clone(), m.as_ref()).ok()
+    }
 }
 
 impl Linear<'_> {
@@ -124,15 +199,24 @@ impl Linear<'_> {
     }
 
     fn precondition(&self, r: &[[f64; 2]]) -> Vec<[f64; 2]> {
-        r.iter()
-            .zip(&self.pre)
-            .map(|(r, p)| {
-                [
-                    p[0][0] * r[0] + p[0][1] * r[1],
-                    p[1][0] * r[0] + p[1][1] * r[1],
-                ]
-            })
-            .collect()
+        match &self.pre {
+            Preconditioner::Blocks(pre) => r
+                .iter()
+                .zip(pre)
+                .map(|(r, p)| {
+                    [
+                        p[0][0] * r[0] + p[0][1] * r[1],
+                        p[1][0] * r[0] + p[1][1] * r[1],
+                    ]
+                })
+                .collect(),
+            Preconditioner::Lu(lu) => {
+                let mut x: Vec<f64> = r.iter().flatten().copied().collect();
+                let n = x.len();
+                lu.solve_in_place(MatMut::from_column_major_slice_mut(&mut x, n, 1));
+                x.chunks_exact(2).map(|c| [c[0], c[1]]).collect()
+            }
+        }
     }
 }
 
@@ -146,9 +230,6 @@ fn dot(a: &[[f64; 2]], b: &[[f64; 2]]) -> f64 {
         .map(|(a, b)| a[0] * b[0] + a[1] * b[1])
         .sum()
 }
-
-/// Most halvings of one Picard update.
-const MAX_BACKTRACKS: usize = 4;
 
 fn rms(a: &[[f64; 2]]) -> f64 {
     (dot(a, a) / a.len().max(1) as f64).sqrt()
@@ -472,6 +553,9 @@ impl CellSystem<'_> {
         let mut backtracks = 0;
         let mut anderson = Anderson::new(settings.anderson_depth);
         let mut moved = false;
+        let mut pattern: Option<Pattern> = None;
+        let mut factors: Option<Lu<usize, f64>> = None;
+        let mut last_linear = 0;
         loop {
             if moved {
                 cells = consts(&u);
@@ -513,6 +597,8 @@ impl CellSystem<'_> {
             let mut drag = Vec::with_capacity(n);
             let mut b = Vec::with_capacity(n);
             let mut pre = Vec::with_capacity(n);
+            // inertia, nudging, drag and Coriolis per cell: the assembled operator's diagonal
+            let mut local = Vec::with_capacity(n);
             for i in 0..n {
                 let k = &cells[i];
                 // τ_w(u) ≈ τ_w(uᵏ) − J (u − uᵏ), J = −∂τ_w/∂u
@@ -527,7 +613,12 @@ impl CellSystem<'_> {
                     k.m_dt * k.u0[0] + push[0] + tw[0] + ju[0] + fp[i][0] / vol[i],
                     k.m_dt * k.u0[1] + push[1] + tw[1] + ju[1] + fp[i][1] / vol[i],
                 ]);
-                let dg = k.m_dt + k.nudge + hdiag[i] / vol[i];
+                let d0 = k.m_dt + k.nudge;
+                local.push([
+                    [d0 + j[0][0], j[0][1] - k.m * k.f],
+                    [j[1][0] + k.m * k.f, d0 + j[1][1]],
+                ]);
+                let dg = d0 + hdiag[i] / vol[i];
                 let blk = [
                     [
                         dg + j[0][0] - diag[i].xx / vol[i],
@@ -544,6 +635,22 @@ impl CellSystem<'_> {
                     [-blk[1][0] / det, blk[0][0] / det],
                 ]);
             }
+            if settings.preconditioner == ImplicitPreconditioner::SparseLu
+                && (factors.is_none() || last_linear > REFACTOR_AFTER)
+            {
+                let k = g.stress_matrix(&visc, &released, (hg > 0.0).then_some((&hg_vs[..], hg)));
+                let e = entries(&k, &local, vol);
+                if pattern.is_none() {
+                    pattern = Pattern::new(n, &e);
+                }
+                // a singular assembly keeps the blocks
+                factors = pattern.as_ref().and_then(|p| p.factorise(&e));
+                report.factorisations += 1;
+            }
+            let pre = match &factors {
+                Some(lu) => Preconditioner::Lu(lu),
+                None => Preconditioner::Blocks(pre),
+            };
             let lin = Linear {
                 g: &g,
                 cells: &cells,
@@ -570,7 +677,7 @@ impl CellSystem<'_> {
             }
             if let Some((prev, r_prev)) = &last
                 && r > *r_prev
-                && backtracks < MAX_BACKTRACKS
+                && backtracks < settings.backtracks
             {
                 backtracks += 1;
                 report.backtracks += 1;
@@ -610,6 +717,7 @@ impl CellSystem<'_> {
             let tol = settings.krylov_tol * r * reference;
             let mut p = u.clone();
             let (its, apps) = bicgstab(&lin, &mut p, tol, settings.krylov_max);
+            last_linear = its;
             u = anderson.next(&u, p);
             report.outer += 1;
             report.linear += its;

@@ -9,7 +9,7 @@ mod implicit;
 
 use rayon::prelude::*;
 
-pub use consistent::{Consistent, Evaluated, Frame, Geometry};
+pub use consistent::{BlockMatrix, Consistent, Evaluated, Frame, Geometry};
 pub use energy::EnergyBudget;
 pub use implicit::ImplicitSettings;
 
@@ -419,6 +419,8 @@ impl Dynamics {
                 krylov_max: cfg.time.krylov_max_iterations,
                 motion: cfg.time.implicit_motion,
                 anderson_depth: cfg.time.anderson_depth,
+                preconditioner: cfg.time.implicit_preconditioner,
+                backtracks: cfg.time.picard_backtracks,
             },
             implicit_stress: cfg.time.ros2_jacobian == crate::config::Ros2Jacobian::DragAndStress,
             coriolis: CoriolisTable::new(Projection::from_section(&cfg.geo)),

@@ -22,6 +22,8 @@ pub struct ImplicitReport {
     pub residual: f64,
     /// Picard updates halved because they raised the residual.
     pub backtracks: u64,
+    /// Numeric factorisations of the assembled operator (`sparse-lu`).
+    pub factorisations: u64,
 }
 
 /// Why an implicit step's solve failed.

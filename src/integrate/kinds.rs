@@ -35,6 +35,18 @@ pub enum ImplicitMotion {
     Trapezoidal,
 }
 
+/// The preconditioner of an implicit step's linear solves (`time.implicit_preconditioner`).
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum ImplicitPreconditioner {
+    /// Each cell's 2×2 diagonal block of the linearised momentum operator.
+    BlockJacobi,
+    /// A sparse LU factorisation of the assembled operator: the stress exactly, the
+    /// hourglass control as its pair terms alone (docs/model.md §13.6).
+    #[default]
+    SparseLu,
+}
+
 /// The time integrator.
 #[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default)]
 #[serde(rename_all = "kebab-case")]

@@ -19,7 +19,7 @@ use thiserror::Error;
 mod implicit;
 mod kinds;
 pub use implicit::{Implicit, ImplicitFailure, ImplicitReport};
-pub use kinds::{ImplicitMotion, IntegratorKind, Ros2Jacobian};
+pub use kinds::{ImplicitMotion, ImplicitPreconditioner, IntegratorKind, Ros2Jacobian};
 
 #[cfg(test)]
 mod contract_tests;
@@ -709,6 +709,9 @@ pub struct StepStats {
     /// Picard updates of the implicit solve halved because they raised the residual.
     #[serde(default)]
     pub backtracks: u64,
+    /// Numeric factorisations of the implicit solve's assembled operator.
+    #[serde(default)]
+    pub factorisations: u64,
     /// The largest final residual of an accepted implicit step (relative).
     #[serde(default)]
     pub worst_residual: f64,
@@ -720,6 +723,7 @@ impl StepStats {
         self.outer_iterations += r.outer;
         self.linear_iterations += r.linear;
         self.backtracks += r.backtracks;
+        self.factorisations += r.factorisations;
         self.rhs_evals += r.applications;
         if accepted {
             self.worst_residual = self.worst_residual.max(r.residual);
@@ -745,6 +749,7 @@ impl StepStats {
         self.outer_iterations += other.outer_iterations;
         self.linear_iterations += other.linear_iterations;
         self.backtracks += other.backtracks;
+        self.factorisations += other.factorisations;
         self.worst_residual = self.worst_residual.max(other.worst_residual);
         for (class, &n) in other.limiting.iter().enumerate() {
             self.count_limiting(class, n);

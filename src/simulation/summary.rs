@@ -47,6 +47,9 @@ pub struct ImplicitSummary {
     pub linear_iterations: u64,
     /// Picard updates halved because they raised the residual.
     pub backtracks: u64,
+    /// Sparse LU factorisations of the assembled operator (`time.implicit_preconditioner =
+    /// "sparse-lu"`).
+    pub factorisations: u64,
     /// The largest final residual of a step, relative to the RMS wind stress.
     pub worst_residual: f64,
 }
@@ -189,6 +192,7 @@ impl RunSummary {
                 outer_iterations: sim.stats.outer_iterations,
                 linear_iterations: sim.stats.linear_iterations,
                 backtracks: sim.stats.backtracks,
+                factorisations: sim.stats.factorisations,
                 worst_residual: sim.stats.worst_residual,
             }),
             energy_budget: sim

@@ -321,6 +321,40 @@ impl ConsistentOperator {
             .collect()
     }
 
+    /// Particle i's row of the gradient in the form G_i = Σ_k u_k ⊗ c_ik: (j, V_j g_ij) for
+    /// every neighbour j, in order, then (i, −Σ_j V_j g_ij). The stress power weighs the row
+    /// with V_i.
+    pub fn gradient_row(&self, i: usize) -> Vec<(u32, [f64; 2])> {
+        let li = self.corr[i];
+        let mut own = [0.0; 2];
+        let mut row: Vec<(u32, [f64; 2])> = (self.start[i]..self.start[i + 1])
+            .map(|p| {
+                let j = self.nbr[p];
+                let c = li.dot(self.dw[p]);
+                let vj = self.vol[j as usize];
+                own[0] -= vj * c[0];
+                own[1] -= vj * c[1];
+                (j, [vj * c[0], vj * c[1]])
+            })
+            .collect();
+        row.push((i as u32, own));
+        row
+    }
+
+    /// The hourglass control's pairs of particle i among the first `mobile`: (j, g_ij) for
+    /// the neighbours j < `mobile` inside the support (κ_ij of
+    /// [`ConsistentOperator::hourglass`] is c (η_i + η_j)/2 V_i V_j |g_ij|).
+    pub fn hourglass_pairs(&self, i: usize, mobile: usize) -> impl Iterator<Item = (usize, f64)> {
+        (self.start[i]..self.start[i + 1])
+            .map(|p| (self.nbr[p] as usize, self.gs[p]))
+            .filter(move |&(j, g)| j < mobile && g != 0.0)
+    }
+
+    /// V_i, m².
+    pub fn volumes(&self) -> &[f64] {
+        &self.vol
+    }
+
     /// The full velocity gradients G_i = Σ_j V_j (u_j − u_i) ⊗ g_ij as (∂u/∂x, ∂u/∂y, ∂v/∂x,
     /// ∂v/∂y), 1/s.
     pub fn velocity_gradients(&self, u: &[f64], v: &[f64]) -> Vec<[f64; 4]> {

@@ -28,7 +28,7 @@ pub use wendland::Wendland;
 /// per-particle sums cost about a microsecond, and splitting a few hundred of them into single
 /// tasks spent more time in rayon's scheduling than in the sums. Each particle's result is its
 /// own, so the split does not change a bit.
-const PAR_MIN_LEN: usize = 64;
+pub(crate) const PAR_MIN_LEN: usize = 64;
 
 /// A radially symmetric SPH kernel of unit area.
 pub trait Kernel: Sync + Send {

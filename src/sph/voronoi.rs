@@ -211,6 +211,14 @@ impl VoronoiOperator {
             .collect()
     }
 
+    /// Cell i's row of the gradient, G_i = Σ_k u_k ⊗ β_ik: its columns k (ascending, over all
+    /// particles) and the vectors β_ik, 1/m. The stress power weighs the row with Ā_i
+    /// ([`VoronoiOperator::areas`]).
+    pub fn row(&self, i: usize) -> (&[u32], &[[f64; 2]]) {
+        let r = self.start[i]..self.start[i + 1];
+        (&self.col[r.clone()], &self.coef[r])
+    }
+
     /// Σ_i Ā_i σ_i:ε̇_i over the cells, W.
     pub fn dissipation(&self, stress: &[SymTensor], strain: &[SymTensor]) -> f64 {
         stress
