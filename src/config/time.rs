@@ -66,8 +66,8 @@ pub struct TimeConfig {
     /// or `block-jacobi` (each cell's 2×2 diagonal block) **[choice]** `sparse-lu`.
     pub implicit_preconditioner: ImplicitPreconditioner,
     /// Most halvings of one Picard update that raised the residual (a backtracking line
-    /// search; 0: none) **[choice]** 4 (none is faster on the Arctic and in the ridging test,
-    /// but three times slower on the Mehlmann test, whose steps then fail and are retried).
+    /// search; 0: none) **[choice]** 2 (with none the Mehlmann test's steps fail and are
+    /// retried, with four the ridging test's; docs/measurements.md).
     pub picard_backtracks: usize,
     /// How many recent Picard iterates Anderson acceleration combines into the next one
     /// (0: plain Picard iterations) **[choice]** 5.
@@ -104,7 +104,7 @@ impl Default for TimeConfig {
             krylov_max_iterations: 1000,
             implicit_preconditioner: ImplicitPreconditioner::SparseLu,
             anderson_depth: 5,
-            picard_backtracks: 4,
+            picard_backtracks: 2,
         }
     }
 }

@@ -1098,6 +1098,33 @@ kind = "zero"
         init
     }
 
+    /// The wall rules and gradients the tests on jittered packs run over.
+    pub(super) const WALLS_AND_GRADIENTS: [(WallKind, GradientKind); 4] = [
+        (WallKind::NoSlip, GradientKind::Kernel),
+        (WallKind::FreeSlip, GradientKind::Kernel),
+        (WallKind::NoSlip, GradientKind::Voronoi),
+        (WallKind::FreeSlip, GradientKind::Voronoi),
+    ];
+
+    /// The geometry of `init`'s cells where they stand, with some boundary particles.
+    pub(super) fn geometry_of(init: &crate::scenario::Initial) -> Geometry {
+        let scheme = init.dynamics.consistent.as_ref().unwrap();
+        let frame = scheme.frame(&init.cells.x, &init.cells.y);
+        assert!(!frame.active.is_empty());
+        let mut y = vec![];
+        init.cells.pack(&mut y);
+        scheme.geometry(&frame, &init.cells, &y)
+    }
+
+    /// Random cell velocities up to 0.3 m/s for test case `case`: the even cases with a mean
+    /// drift toward +x (so that walls release the ice).
+    pub(super) fn random_velocities(n: usize, case: usize, seed: &mut u64) -> (Vec<f64>, Vec<f64>) {
+        let bias = if case.is_multiple_of(2) { 0.2 } else { 0.0 };
+        let u: Vec<f64> = (0..n).map(|_| bias + 0.1 * rng(seed)).collect();
+        let v: Vec<f64> = (0..n).map(|_| 0.1 * rng(seed)).collect();
+        (u, v)
+    }
+
     /// The stress of the viscous-plastic law (replacement pressure) only takes energy out of
     /// the cells, next to the walls too: over random velocity fields on a jittered pack in a
     /// box, Σ_cells u·f = −Σ_all V σ:ε̇ to rounding, and that dissipation is never negative, for
@@ -1105,27 +1132,14 @@ kind = "zero"
     #[test]
     fn the_stress_with_walls_only_dissipates() {
         let mut seed = 5u64;
-        for (wall, grad) in [
-            (WallKind::NoSlip, GradientKind::Kernel),
-            (WallKind::FreeSlip, GradientKind::Kernel),
-            (WallKind::NoSlip, GradientKind::Voronoi),
-            (WallKind::FreeSlip, GradientKind::Voronoi),
-        ] {
+        for (wall, grad) in WALLS_AND_GRADIENTS {
             let init = pack(wall, grad, &mut seed);
             let d = &init.dynamics;
-            let scheme = d.consistent.as_ref().unwrap();
-            let frame = scheme.frame(&init.cells.x, &init.cells.y);
-            assert!(!frame.active.is_empty());
-            let mut y = vec![];
-            init.cells.pack(&mut y);
-            let g = scheme.geometry(&frame, &init.cells, &y);
+            let g = geometry_of(&init);
             let n = init.cells.len();
             let mut released_some = false;
             for case in 0..50 {
-                // velocities up to 0.3 m/s, half the cases with a mean drift toward +x
-                let bias = if case % 2 == 0 { 0.2 } else { 0.0 };
-                let u: Vec<f64> = (0..n).map(|_| bias + 0.1 * rng(&mut seed)).collect();
-                let v: Vec<f64> = (0..n).map(|_| 0.1 * rng(&mut seed)).collect();
+                let (u, v) = random_velocities(n, case, &mut seed);
                 let released = g.released(&u, &v);
                 released_some |= released.iter().any(|&r| r);
                 let strain = g.strain_rates_with(&u, &v, &released);

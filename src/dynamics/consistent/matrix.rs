@@ -202,9 +202,9 @@ impl Geometry {
 
 #[cfg(test)]
 mod tests {
-    use super::super::tests::pack;
+    use super::super::tests::{WALLS_AND_GRADIENTS, geometry_of, pack, random_velocities};
     use crate::base::numeric::test_rng as rng;
-    use crate::sph::{GradientKind, SymTensor, WallKind, isotropic_viscous};
+    use crate::sph::{SymTensor, isotropic_viscous};
 
     /// The assembled K reproduces the matrix-free force of linear viscous stresses to
     /// rounding, on jittered packs in a box with walls holding and releasing the ice, for
@@ -212,18 +212,9 @@ mod tests {
     #[test]
     fn the_assembled_stress_matrix_is_the_operator() {
         let mut seed = 11u64;
-        for (wall, grad) in [
-            (WallKind::NoSlip, GradientKind::Kernel),
-            (WallKind::FreeSlip, GradientKind::Kernel),
-            (WallKind::NoSlip, GradientKind::Voronoi),
-            (WallKind::FreeSlip, GradientKind::Voronoi),
-        ] {
+        for (wall, grad) in WALLS_AND_GRADIENTS {
             let init = pack(wall, grad, &mut seed);
-            let scheme = init.dynamics.consistent.as_ref().unwrap();
-            let frame = scheme.frame(&init.cells.x, &init.cells.y);
-            let mut y = vec![];
-            init.cells.pack(&mut y);
-            let g = scheme.geometry(&frame, &init.cells, &y);
+            let g = geometry_of(&init);
             let n = init.cells.len();
             let np = g.vol.len();
             // the boundary particles hold no stress (Geometry::stresses)
@@ -235,9 +226,7 @@ mod tests {
                 .collect();
             let mut released_some = false;
             for case in 0..6 {
-                let bias = if case % 2 == 0 { 0.2 } else { 0.0 };
-                let u: Vec<f64> = (0..n).map(|_| bias + 0.1 * rng(&mut seed)).collect();
-                let v: Vec<f64> = (0..n).map(|_| 0.1 * rng(&mut seed)).collect();
+                let (u, v) = random_velocities(n, case, &mut seed);
                 let released = g.released(&u, &v);
                 released_some |= released.iter().any(|&r| r);
                 let strain = g.strain_rates_with(&u, &v, &released);
