@@ -1,7 +1,8 @@
-//! `cargo bench`: the costs of the engine's parts (issue 9) on the standard Arctic case and on
-//! synthetic box lattices of about 650, 2 600, 10 000 and 40 000 cells (26², 51², 100², 200² at
-//! 40 km): one right-hand-side evaluation, the neighbour rebuild, the Voronoi tessellation and one
-//! full 0.5-day step (the step only up to 10 000 cells: at 40 000 one step takes minutes).
+//! `cargo bench`: the costs of the engine's parts on the standard Arctic case and on synthetic
+//! box lattices of about 650, 2 600, 10 000 and 40 000 cells (26², 51², 100², 200² at 40 km):
+//! one right-hand-side evaluation, the neighbour rebuild, the Voronoi tessellation and one full
+//! 0.5-day step (the step only up to 10 000 cells: at 40 000 one step takes minutes), also under
+//! the consistent scheme's implicit solve on the Arctic.
 
 use divan::Bencher;
 use sphice::scenario;
@@ -14,7 +15,11 @@ fn main() {
 const SIDES: &[usize] = &[26, 51, 100, 200];
 
 fn arctic() -> Simulation {
-    let mut cfg = scenario::read("arctic-2024", &[]).expect("built in");
+    arctic_with(&[])
+}
+
+fn arctic_with(set: &[String]) -> Simulation {
+    let mut cfg = scenario::read("arctic-2024", set).expect("built in");
     cfg.set_days(0.5).expect("valid");
     Simulation::new(cfg).expect("the embedded data")
 }
@@ -84,5 +89,14 @@ fn full_step_lattice(bencher: Bencher, n: usize) {
 fn full_step_arctic(bencher: Bencher) {
     bencher
         .with_inputs(arctic)
+        .bench_local_values(|mut sim| sim.full_step().expect("steps"));
+}
+
+/// One full 0.5-day step of the Arctic under the consistent scheme (four implicit steps of 3 h,
+/// each Picard iterations with the sparse-LU-preconditioned BiCGSTAB).
+#[divan::bench(sample_count = 3, sample_size = 1)]
+fn full_step_arctic_consistent(bencher: Bencher) {
+    bencher
+        .with_inputs(|| arctic_with(&["sph.scheme=\"consistent\"".to_string()]))
         .bench_local_values(|mut sim| sim.full_step().expect("steps"));
 }

@@ -67,15 +67,17 @@ pub fn lattice_rhs_ns_per_cell() -> Result<Vec<(usize, f64)>> {
 }
 
 /// Run the benchmark: `days` of `case` (a scenario name or file; `sphice bench` uses
-/// `arctic-2024`) from its start, then the rhs costs (and the lattices' when `lattices`).
+/// `arctic-2024`) with the `--set` overrides `set`, from its start, then the rhs costs (and the
+/// lattices' when `lattices`).
 /// `progress` is told each finished full step.
 pub fn run(
     case: &str,
+    set: &[String],
     days: f64,
     lattices: bool,
     progress: &mut dyn FnMut(&Simulation),
 ) -> Result<serde_json::Value> {
-    let mut cfg = scenario::read(case, &[])?;
+    let mut cfg = scenario::read(case, set)?;
     cfg.set_days(days)?;
     let mut sim = Simulation::new(cfg.clone())?;
     let rhs_arctic = rhs_ns_per_cell(&mut sim, 200);

@@ -20,6 +20,10 @@ pub struct BenchArgs {
     /// scenarios/arctic-2024-fast.toml, the ROS2 integrator).
     #[arg(long, default_value = scenario::DEFAULT)]
     scenario: String,
+    /// Override a configuration key of the case by its dotted path, e.g.
+    /// --set sph.scheme=consistent.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    set: Vec<String>,
     /// Skip the synthetic lattices.
     #[arg(long)]
     no_lattices: bool,
@@ -34,9 +38,15 @@ impl BenchArgs {
         let (days, out) = (self.days, &self.out);
         let total = (days * DAY_S / 43200.0).ceil() as usize;
         let mut progress = Progress::new(total);
-        let b = sphice::bench::run(&self.scenario, days, !self.no_lattices, &mut |sim| {
-            progress.call(sim).ok();
-        })?;
+        let b = sphice::bench::run(
+            &self.scenario,
+            &self.set,
+            days,
+            !self.no_lattices,
+            &mut |sim| {
+                progress.call(sim).ok();
+            },
+        )?;
         if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
             std::fs::create_dir_all(dir)
                 .with_context(|| format!("cannot create {}", dir.display()))?;
