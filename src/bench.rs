@@ -100,10 +100,16 @@ pub fn run(
     }
     Ok(json!({
         "case": format!("{} from {}, {days} days", cfg.scenario.name, cfg.time.start),
-        "integrator": format!(
-            "{:?}, tolerances {} m/s and {} m",
-            cfg.time.integrator(), cfg.time.tol_velocity_ms, cfg.time.tol_position_m
-        ),
+        "integrator": match cfg.time.integrator() {
+            crate::config::IntegratorKind::Implicit => format!(
+                "Implicit, steps of {} s, Picard to {} of the wind stress",
+                cfg.time.implicit_step_s, cfg.time.picard_tol
+            ),
+            k => format!(
+                "{k:?}, tolerances {} m/s and {} m",
+                cfg.time.tol_velocity_ms, cfg.time.tol_position_m
+            ),
+        },
         "model_days": sim.t / DAY_S,
         "cells_start": cells_start,
         "cells_end": sim.cells.len(),
