@@ -149,6 +149,47 @@ fn entries(
     out
 }
 
+/// The inverses of the cells' 2×2 diagonal blocks of the linearised operator: inertia,
+/// nudging, the drag's linearisation `drag` and Coriolis, and the own-velocity coupling of the
+/// viscous stresses with the per-particle (ζ, η) of `visc` and of the hourglass control (its
+/// viscosities and coefficient, if on).
+fn jacobi_blocks(
+    g: &Geometry,
+    cells: &[CellConst],
+    drag: &[[[f64; 2]; 2]],
+    visc: &[(f64, f64)],
+    hourglass: Option<(&[Viscosities], f64)>,
+) -> Vec<[[f64; 2]; 2]> {
+    let n = cells.len();
+    let diag = g.viscous_diagonal(visc);
+    let hdiag = match hourglass {
+        Some((vs, c)) => g.hourglass_diagonal(vs, c),
+        None => vec![0.0; n],
+    };
+    let vol = g.cell_volumes();
+    (0..n)
+        .map(|i| {
+            let (k, j) = (&cells[i], &drag[i]);
+            let dg = k.m_dt + k.nudge + hdiag[i] / vol[i];
+            let blk = [
+                [
+                    dg + j[0][0] - diag[i].xx / vol[i],
+                    j[0][1] - k.m * k.f - diag[i].xy / vol[i],
+                ],
+                [
+                    j[1][0] + k.m * k.f - diag[i].xy / vol[i],
+                    dg + j[1][1] - diag[i].yy / vol[i],
+                ],
+            ];
+            let det = blk[0][0] * blk[1][1] - blk[0][1] * blk[1][0];
+            [
+                [blk[1][1] / det, -blk[0][1] / det],
+                [-blk[1][0] / det, blk[0][0] / det],
+            ]
+        })
+        .collect()
+}
+
 impl Pattern {
     fn new(n: usize, e: &[(usize, usize, f64)]) -> Option<Self> {
         let idx: Vec<Pair<usize, usize>> =
@@ -579,24 +620,21 @@ impl CellSystem<'_> {
                 .collect();
             let fp = g.cell_forces(&pressure, &released);
             let visc: Vec<(f64, f64)> = vs.iter().map(|v| (v.zeta, v.eta)).collect();
-            let diag = g.viscous_diagonal(&visc);
             // the hourglass control, where there is a stress to damp
             let hg = if rheology.has_stress() {
                 scheme.hourglass()
             } else {
                 0.0
             };
-            let (hg_vs, hdiag) = if hg > 0.0 {
-                let hg_vs = g.hourglass_viscosities(rheology, &strain, &uu, &vv, &released);
-                let hdiag = g.hourglass_diagonal(&hg_vs, hg);
-                (hg_vs, hdiag)
+            let hg_vs = if hg > 0.0 {
+                g.hourglass_viscosities(rheology, &strain, &uu, &vv, &released)
             } else {
-                (vec![], vec![0.0; n])
+                vec![]
             };
+            let hourglass = (hg > 0.0).then_some((&hg_vs[..], hg));
             let vol = g.cell_volumes();
             let mut drag = Vec::with_capacity(n);
             let mut b = Vec::with_capacity(n);
-            let mut pre = Vec::with_capacity(n);
             // inertia, nudging, drag and Coriolis per cell: the assembled operator's diagonal
             let mut local = Vec::with_capacity(n);
             for i in 0..n {
@@ -618,27 +656,11 @@ impl CellSystem<'_> {
                     [d0 + j[0][0], j[0][1] - k.m * k.f],
                     [j[1][0] + k.m * k.f, d0 + j[1][1]],
                 ]);
-                let dg = d0 + hdiag[i] / vol[i];
-                let blk = [
-                    [
-                        dg + j[0][0] - diag[i].xx / vol[i],
-                        j[0][1] - k.m * k.f - diag[i].xy / vol[i],
-                    ],
-                    [
-                        j[1][0] + k.m * k.f - diag[i].xy / vol[i],
-                        dg + j[1][1] - diag[i].yy / vol[i],
-                    ],
-                ];
-                let det = blk[0][0] * blk[1][1] - blk[0][1] * blk[1][0];
-                pre.push([
-                    [blk[1][1] / det, -blk[0][1] / det],
-                    [-blk[1][0] / det, blk[0][0] / det],
-                ]);
             }
             if settings.preconditioner == ImplicitPreconditioner::SparseLu
                 && (factors.is_none() || last_linear > REFACTOR_AFTER)
             {
-                let k = g.stress_matrix(&visc, &released, (hg > 0.0).then_some((&hg_vs[..], hg)));
+                let k = g.stress_matrix(&visc, &released, hourglass);
                 let e = entries(&k, &local, vol);
                 if pattern.is_none() {
                     pattern = Pattern::new(n, &e);
@@ -647,9 +669,10 @@ impl CellSystem<'_> {
                 factors = pattern.as_ref().and_then(|p| p.factorise(&e));
                 report.factorisations += 1;
             }
+            // the blocks only where there are no factors (block Jacobi, or a singular assembly)
             let pre = match &factors {
                 Some(lu) => Preconditioner::Lu(lu),
-                None => Preconditioner::Blocks(pre),
+                None => Preconditioner::Blocks(jacobi_blocks(&g, &cells, &drag, &visc, hourglass)),
             };
             let lin = Linear {
                 g: &g,
