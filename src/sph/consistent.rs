@@ -342,12 +342,18 @@ impl ConsistentOperator {
     }
 
     /// The hourglass control's pairs of particle i among the first `mobile`: (j, g_ij) for
-    /// the neighbours j < `mobile` inside the support (κ_ij of
-    /// [`ConsistentOperator::hourglass`] is c (η_i + η_j)/2 V_i V_j |g_ij|).
+    /// the neighbours j < `mobile` inside the support (their κ_ij is
+    /// [`ConsistentOperator::kappa`]).
     pub fn hourglass_pairs(&self, i: usize, mobile: usize) -> impl Iterator<Item = (usize, f64)> {
         (self.start[i]..self.start[i + 1])
             .map(|p| (self.nbr[p] as usize, self.gs[p]))
             .filter(move |&(j, g)| j < mobile && g != 0.0)
+    }
+
+    /// The hourglass control's pair coefficient κ_ij = c (η_i + η_j)/2 V_i V_j |g_ij|, kg/s,
+    /// for the per-particle viscosities `eta` and the pair's g_ij = `g` (≤ 0).
+    pub fn kappa(&self, eta: &[f64], c: f64, i: usize, j: usize, g: f64) -> f64 {
+        c * 0.5 * (eta[i] + eta[j]) * self.vol[i] * self.vol[j] * (-g)
     }
 
     /// V_i, m².
@@ -400,7 +406,7 @@ impl ConsistentOperator {
                     let Some((j, e, r, g)) = self.pair_error(&grad, u, v, i, p, mobile) else {
                         continue;
                     };
-                    let k = c * 0.5 * (eta[i] + eta[j]) * self.vol[i] * self.vol[j] * (-g);
+                    let k = self.kappa(eta, c, i, j, g);
                     f[0] += 2.0 * k * e[0];
                     f[1] += 2.0 * k * e[1];
                     sm[0] -= k * e[0] * r[0];
@@ -493,17 +499,8 @@ impl ConsistentOperator {
                 if i >= mobile {
                     return 0.0;
                 }
-                (self.start[i]..self.start[i + 1])
-                    .filter(|&p| (self.nbr[p] as usize) < mobile)
-                    .map(|p| {
-                        let j = self.nbr[p] as usize;
-                        2.0 * c
-                            * 0.5
-                            * (eta[i] + eta[j])
-                            * self.vol[i]
-                            * self.vol[j]
-                            * (-self.gs[p])
-                    })
+                self.hourglass_pairs(i, mobile)
+                    .map(|(j, g)| 2.0 * self.kappa(eta, c, i, j, g))
                     .sum()
             })
             .collect()

@@ -144,7 +144,7 @@ impl Geometry {
                 appears[*k as usize].push((i as u32, p as u32));
             }
         }
-        let eta: Option<Vec<f64>> = hourglass.map(|(v, _)| v[..n].iter().map(|v| v.eta).collect());
+        let eta: Option<Vec<f64>> = hourglass.map(|(v, _)| self.shear(v));
         let out: Vec<Vec<(u32, Block)>> = (0..n)
             .into_par_iter()
             .with_min_len(crate::sph::PAR_MIN_LEN)
@@ -179,10 +179,8 @@ impl Geometry {
                     }
                 }
                 if let (Some(eta), Some((_, c))) = (&eta, hourglass) {
-                    let vol = self.op.volumes();
                     for (j, g) in self.op.hourglass_pairs(k, n) {
-                        let kappa = c * 0.5 * (eta[k] + eta[j]) * vol[k] * vol[j] * (-g);
-                        let d = 2.0 * kappa;
+                        let d = 2.0 * self.op.kappa(eta, c, k, j, g);
                         terms.push((k as u32, [[d, 0.0], [0.0, d]]));
                         terms.push((j as u32, [[-d, 0.0], [0.0, -d]]));
                     }
