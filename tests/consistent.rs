@@ -454,3 +454,44 @@ fn the_sparse_lu_preconditioner_solves_the_same_steps_in_fewer_iterations() {
     // the pack did move: the case is not the trivial one of ice at rest
     assert!(moved > 1e3, "the ice moved {moved} m at most");
 }
+
+/// Newton's linearisation changes how the implicit steps converge, not what they converge to:
+/// the same two days of the ridging channel as the preconditioner test, in the same 1-h steps
+/// to the same tight `time.picard_tol`, end within 1 m of Picard's run at every cell
+/// (measured: 0.1 mm), with fewer outer iterations (measured: 163 against 215).
+#[test]
+fn the_newton_linearisation_converges_to_picards_steps_in_fewer_iterations() {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/scenarios/ridging-consistent.toml"
+    );
+    let run_with = |lin: &str| {
+        let set = [
+            format!("time.implicit_linearisation=\"{lin}\""),
+            "time.picard_tol=1e-5".to_string(),
+            "time.implicit_step_s=3600".to_string(),
+        ];
+        let cfg = sphice::scenario::read(path, &set).unwrap();
+        run(cfg, 2.0)
+    };
+    let newton = run_with("newton");
+    let picard = run_with("picard");
+    let (a, b) = (&newton.cells, &picard.cells);
+    assert_eq!(a.id, b.id);
+    let worst = (0..a.len())
+        .map(|i| (a.x[i] - b.x[i]).hypot(a.y[i] - b.y[i]))
+        .fold(0.0, f64::max);
+    eprintln!(
+        "largest position difference {worst:.4} m; outer iterations {} (Newton) and {} (Picard)",
+        newton.stats.outer_iterations, picard.stats.outer_iterations
+    );
+    assert_eq!((newton.stats.rejected, picard.stats.rejected), (0, 0));
+    assert_eq!(newton.stats.accepted, picard.stats.accepted);
+    assert!(worst < 1.0, "{worst} m");
+    assert!(
+        newton.stats.outer_iterations < picard.stats.outer_iterations,
+        "{} against {}",
+        newton.stats.outer_iterations,
+        picard.stats.outer_iterations
+    );
+}

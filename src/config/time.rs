@@ -5,7 +5,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::base::time::DAY_S;
 use crate::integrate::{
-    ImplicitMotion, ImplicitPreconditioner, IntegratorKind, Ros2Jacobian, StepControl,
+    ImplicitLinearisation, ImplicitMotion, ImplicitPreconditioner, IntegratorKind, Ros2Jacobian,
+    StepControl,
 };
 
 /// Time span, full step, RKF45 tolerances and guards (docs/model.md §8.1).
@@ -69,9 +70,18 @@ pub struct TimeConfig {
     /// search; 0: none) **[choice]** 2 (with none the Mehlmann test's steps fail and are
     /// retried, with four the ridging test's; docs/measurements.md).
     pub picard_backtracks: usize,
-    /// How many recent Picard iterates Anderson acceleration combines into the next one
-    /// (0: plain Picard iterations) **[choice]** 5.
+    /// How many recent outer iterates Anderson acceleration combines into the next one
+    /// (0: none) **[choice]** 5.
     pub anderson_depth: usize,
+    /// How the outer iterations linearise the stress: `newton` (the plastic law's tangent,
+    /// weighted by `newton_weight`) or `picard` (ζ, η and P_r frozen at the latest iterate)
+    /// **[choice]** `newton` (fewer outer iterations than Picard's in the Mehlmann, ridging
+    /// and Arctic runs, docs/measurements.md).
+    pub implicit_linearisation: ImplicitLinearisation,
+    /// The weight γ ∈ (0, 1] of Newton's plastic term: the tangent C(ζ, η) − γ t tᵀ (1: the
+    /// exact derivative, whose full steps overshoot where the stress no longer grows with the
+    /// deformation rate) **[choice]** 0.5.
+    pub newton_weight: f64,
 }
 
 impl TimeConfig {
@@ -105,6 +115,8 @@ impl Default for TimeConfig {
             implicit_preconditioner: ImplicitPreconditioner::SparseLu,
             anderson_depth: 5,
             picard_backtracks: 2,
+            implicit_linearisation: ImplicitLinearisation::Newton,
+            newton_weight: 0.5,
         }
     }
 }

@@ -23,6 +23,12 @@ impl Config {
         positive("time.implicit_step_s", t.implicit_step_s)?;
         positive("time.picard_tol", t.picard_tol)?;
         positive("time.krylov_tol", t.krylov_tol)?;
+        if !(t.newton_weight > 0.0 && t.newton_weight <= 1.0) {
+            bail!(
+                "config key `time.newton_weight` must be in (0, 1], got {}",
+                t.newton_weight
+            );
+        }
         if t.picard_max_iterations == 0 || t.krylov_max_iterations == 0 {
             bail!(
                 "config keys `time.picard_max_iterations` and `time.krylov_max_iterations` must be at least 1"

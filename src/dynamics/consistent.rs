@@ -659,6 +659,20 @@ impl Geometry {
         self.viscosities_with(rheology, strain, None)
     }
 
+    /// [`Rheology::plastic_tangent`] at every cell's strain rate, h and A (zero where the law
+    /// has none).
+    pub fn plastic_tangents(&self, rheology: &dyn Rheology, strain: &[SymTensor]) -> Vec<[f64; 3]> {
+        strain[..self.n]
+            .par_iter()
+            .zip(self.h.par_iter().zip(&self.a))
+            .map(|(e, (&h, &a))| {
+                rheology
+                    .plastic_tangent(strain_rate(e), h, a.clamp(0.0, 1.0))
+                    .unwrap_or_default()
+            })
+            .collect()
+    }
+
     /// [`Rheology::viscosities_with`] at every cell, with its `unresolved` rate (none: zero,
     /// the law at ε̇ alone), and zero at the boundary particles.
     fn viscosities_with(

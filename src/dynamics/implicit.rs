@@ -1,9 +1,10 @@
 //! The implicit step of the consistent scheme (`time.integrator = "implicit"`, docs/model.md
 //! §13.6): backward Euler in the velocities, with the internal stress, the water drag, the
 //! Coriolis term and any nudging at the new velocity, the stress on the particle geometry of
-//! the step's start, the wind, ocean and Coriolis terms where the cells get to. Picard
-//! iterations, accelerated by Anderson mixing, freeze ζ, η, P_r and the drag coefficient at
-//! the latest iterate; each linear system is solved matrix-free by BiCGSTAB, preconditioned
+//! the step's start, the wind, ocean and Coriolis terms where the cells get to. Outer
+//! iterations, accelerated by Anderson mixing, linearise the stress at the latest iterate
+//! (Newton's plastic tangent, or Picard's frozen ζ, η and P_r) and the drag by Newton;
+//! each linear system is solved matrix-free by BiCGSTAB, preconditioned
 //! by a sparse LU of the assembled operator ([`super::BlockMatrix`], `time.implicit_preconditioner`)
 //! or by the cells' 2×2 diagonal blocks. The cells then move with the converged velocity
 //! (or its mean with the start's, `time.implicit_motion`), and h, A and areas follow from the
@@ -15,7 +16,9 @@ use faer::sparse::linalg::solvers::{Lu, SymbolicLu};
 use faer::sparse::{Argsort, Pair, SparseColMat, SymbolicSparseColMat};
 
 use super::{CellSystem, EnergyBudget, Geometry, MomentumParams, drag_matrix, water_stress};
-use crate::integrate::{ImplicitFailure, ImplicitMotion, ImplicitPreconditioner, ImplicitReport};
+use crate::integrate::{
+    ImplicitFailure, ImplicitLinearisation, ImplicitMotion, ImplicitPreconditioner, ImplicitReport,
+};
 use crate::rheology::Viscosities;
 use crate::sph::{SymTensor, isotropic_viscous};
 
@@ -39,6 +42,10 @@ pub struct ImplicitSettings {
     pub preconditioner: ImplicitPreconditioner,
     /// Most halvings of one Picard update that raised the residual.
     pub backtracks: usize,
+    /// Picard's linearisation or Newton's.
+    pub linearisation: ImplicitLinearisation,
+    /// Newton's weight γ on the plastic tangent's t tᵀ.
+    pub newton_weight: f64,
 }
 
 /// The per-cell constants of one step.
@@ -92,6 +99,8 @@ struct Linear<'a> {
     vs: Vec<Viscosities>,
     hg_vs: Vec<Viscosities>,
     hourglass: f64,
+    /// Newton's plastic tangents t per cell (empty: Picard's linearisation).
+    tangent: &'a [[f64; 3]],
     /// −∂τ_w/∂u at the iterate per cell, kg/m²/s: the water drag's Newton linearisation.
     drag: Vec<[[f64; 2]; 2]>,
     /// The boundary particles the ice leaves, frozen at the iterate.
@@ -213,11 +222,17 @@ impl Linear<'_> {
     fn apply(&self, w: &[[f64; 2]]) -> Vec<[f64; 2]> {
         let (u, v) = components(w);
         let strain = self.g.strain_rates_with(&u, &v, &self.released);
-        let stress: Vec<SymTensor> = strain
+        let mut stress: Vec<SymTensor> = strain
             .iter()
             .zip(&self.vs)
             .map(|(e, v)| isotropic_viscous(*e, v.zeta, v.eta))
             .collect();
+        for (s, (t, e)) in stress.iter_mut().zip(self.tangent.iter().zip(&strain)) {
+            let te = t[0] * e.xx + t[1] * e.yy + 2.0 * t[2] * e.xy;
+            s.xx -= t[0] * te;
+            s.yy -= t[1] * te;
+            s.xy -= t[2] * te;
+        }
         let f = self
             .g
             .stress_forces(&stress, &u, &v, &self.released, &self.hg_vs, self.hourglass);
@@ -592,6 +607,7 @@ impl CellSystem<'_> {
         // the residual is halved back toward it (a backtracking line search along the update)
         let mut last: Option<(Vec<[f64; 2]>, f64)> = None;
         let mut backtracks = 0;
+        let newton = settings.linearisation == ImplicitLinearisation::Newton;
         let mut anderson = Anderson::new(settings.anderson_depth);
         let mut moved = false;
         let mut pattern: Option<Pattern> = None;
@@ -618,7 +634,35 @@ impl CellSystem<'_> {
                     xy: 0.0,
                 })
                 .collect();
-            let fp = g.cell_forces(&pressure, &released);
+            let mut fp = g.cell_forces(&pressure, &released);
+            let tangent = if newton && rheology.has_stress() {
+                // the weight γ on t tᵀ, as √γ on t
+                let w = settings.newton_weight.sqrt();
+                let mut t = g.plastic_tangents(rheology, &strain);
+                for t in &mut t {
+                    *t = t.map(|x| w * x);
+                }
+                t
+            } else {
+                vec![]
+            };
+            if !tangent.is_empty() {
+                // Newton's right-hand side b + N uᵏ: N w, the tangent's part of the operator,
+                // is the force of the stresses t (t : ε̇(w)) per area
+                let mut st = vec![SymTensor::default(); strain.len()];
+                for (s, (t, e)) in st.iter_mut().zip(tangent.iter().zip(&strain)) {
+                    let te = t[0] * e.xx + t[1] * e.yy + 2.0 * t[2] * e.xy;
+                    *s = SymTensor {
+                        xx: t[0] * te,
+                        yy: t[1] * te,
+                        xy: t[2] * te,
+                    };
+                }
+                for (f, x) in fp.iter_mut().zip(g.cell_forces(&st, &released)) {
+                    f[0] += x[0];
+                    f[1] += x[1];
+                }
+            }
             let visc: Vec<(f64, f64)> = vs.iter().map(|v| (v.zeta, v.eta)).collect();
             // the hourglass control, where there is a stress to damp
             let hg = if rheology.has_stress() {
@@ -660,7 +704,8 @@ impl CellSystem<'_> {
             if settings.preconditioner == ImplicitPreconditioner::SparseLu
                 && (factors.is_none() || last_linear > REFACTOR_AFTER)
             {
-                let k = g.stress_matrix(&visc, &released, hourglass);
+                let t = (!tangent.is_empty()).then_some(&tangent[..]);
+                let k = g.stress_matrix(&visc, &released, hourglass, t);
                 let e = entries(&k, &local, vol);
                 if pattern.is_none() {
                     pattern = Pattern::new(n, &e);
@@ -680,6 +725,7 @@ impl CellSystem<'_> {
                 vs,
                 hg_vs,
                 hourglass: hg,
+                tangent: &tangent,
                 drag,
                 released: released.clone(),
                 b,

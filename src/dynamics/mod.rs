@@ -421,6 +421,8 @@ impl Dynamics {
                 anderson_depth: cfg.time.anderson_depth,
                 preconditioner: cfg.time.implicit_preconditioner,
                 backtracks: cfg.time.picard_backtracks,
+                linearisation: cfg.time.implicit_linearisation,
+                newton_weight: cfg.time.newton_weight,
             },
             implicit_stress: cfg.time.ros2_jacobian == crate::config::Ros2Jacobian::DragAndStress,
             coriolis: CoriolisTable::new(Projection::from_section(&cfg.geo)),

@@ -47,6 +47,18 @@ pub enum ImplicitPreconditioner {
     SparseLu,
 }
 
+/// How an implicit step's outer iterations linearise the stress (`time.implicit_linearisation`).
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum ImplicitLinearisation {
+    /// Picard: ζ, η and P_r frozen at the latest iterate.
+    Picard,
+    /// Newton: the plastic cells' tangent C(ζ, η) − γ t tᵀ, which also holds ζ's fall with
+    /// the deformation rate (docs/model.md §13.6).
+    #[default]
+    Newton,
+}
+
 /// The time integrator.
 #[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default)]
 #[serde(rename_all = "kebab-case")]

@@ -19,7 +19,9 @@ use thiserror::Error;
 mod implicit;
 mod kinds;
 pub use implicit::{Implicit, ImplicitFailure, ImplicitReport};
-pub use kinds::{ImplicitMotion, ImplicitPreconditioner, IntegratorKind, Ros2Jacobian};
+pub use kinds::{
+    ImplicitLinearisation, ImplicitMotion, ImplicitPreconditioner, IntegratorKind, Ros2Jacobian,
+};
 
 #[cfg(test)]
 mod contract_tests;

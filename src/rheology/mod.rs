@@ -44,6 +44,13 @@ pub trait Rheology: Sync + Send {
     fn viscosities(&self, _e: StrainRate, _h: f64, _a: f64) -> Option<Viscosities> {
         None
     }
+    /// The plastic part of the law's tangent at ε̇: t = (xx, yy, xy) with the derivative
+    /// dσ = 2η dε̇ + (ζ − η) tr(dε̇) I − t (t : dε̇), t : dε̇ = t_xx dε̇_xx + t_yy dε̇_yy +
+    /// 2 t_xy dε̇_xy, for (ζ, η) of [`Rheology::viscosities`]; `None` where the derivative is
+    /// the linearisation itself. Default: `None`.
+    fn plastic_tangent(&self, _e: StrainRate, _h: f64, _a: f64) -> Option<[f64; 3]> {
+        None
+    }
     /// The law linearised at ε̇ with a further deformation rate `unresolved` (1/s) that the
     /// strain rates do not see, added to Δ in quadrature: a plastic law's viscosities fall
     /// with it, so a damping at these viscosities stays within the yield stress. Default: the
@@ -149,6 +156,30 @@ impl Rheology for ViscousPlastic {
     fn viscosities(&self, s: StrainRate, h: f64, a: f64) -> Option<Viscosities> {
         self.viscosities_with(s, 0.0, h, a)
     }
+    /// On the yield curve (Δ > Δ_min, ζ = P/2Δ between its bounds, P_r = P) the stress is
+    /// σ = P/(2Δ) C₀ ε̇ − P/2 I with C₀ the law at ζ = 1, η = 1/e², and Δ² = ε̇ : C₀ ε̇, so
+    /// dσ = ζ (C₀ − s sᵀ) dε̇ with s = C₀ ε̇/Δ: t = √ζ s. Its null direction is ε̇ itself
+    /// (the stress does not grow with the deformation rate), and C − t tᵀ stays positive
+    /// semi-definite.
+    fn plastic_tangent(&self, s: StrainRate, h: f64, a: f64) -> Option<[f64; 3]> {
+        let p = self.strength(h, a);
+        let delta = self.delta(s);
+        if p <= 0.0 || delta <= self.delta_min {
+            return None;
+        }
+        let zeta = p / (2.0 * delta);
+        if zeta >= self.zeta_max_factor * p || zeta <= self.zeta_min {
+            return None;
+        }
+        let ie2 = 1.0 / (self.e * self.e);
+        let div = s.xx + s.yy;
+        let k = zeta.sqrt() / delta;
+        Some([
+            k * (2.0 * ie2 * s.xx + (1.0 - ie2) * div),
+            k * (2.0 * ie2 * s.yy + (1.0 - ie2) * div),
+            k * 2.0 * ie2 * s.xy,
+        ])
+    }
     fn viscosities_with(
         &self,
         s: StrainRate,
@@ -232,6 +263,82 @@ mod tests {
 
     fn vp() -> ViscousPlastic {
         crate::config::PhysicsConfig::default().viscous_plastic()
+    }
+
+    /// The plastic tangent is the law's derivative: central differences of σ along random
+    /// directions dε̇ match 2η dε̇ + (ζ − η) tr(dε̇) I − t (t : dε̇) on the yield curve, for both
+    /// pressure terms; below Δ_min (the viscous regime) there is none.
+    #[test]
+    fn the_plastic_tangent_is_the_derivative_of_the_stress() {
+        let mut seed = 3;
+        for pressure in [PressureKind::Replacement, PressureKind::Hibler79] {
+            let r = ViscousPlastic { pressure, ..vp() };
+            let mut tested = 0;
+            for _ in 0..500 {
+                let mut e = || 1e-6 * rng(&mut seed);
+                let s = StrainRate {
+                    xx: e(),
+                    yy: e(),
+                    xy: e(),
+                };
+                let d = StrainRate {
+                    xx: e(),
+                    yy: e(),
+                    xy: e(),
+                };
+                let (h, a) = (1.0 + rng(&mut seed).abs(), 0.9);
+                let Some(t) = r.plastic_tangent(s, h, a) else {
+                    assert!(r.delta(s) <= r.delta_min, "no tangent at {s:?}");
+                    continue;
+                };
+                if r.delta(s) < 10.0 * r.delta_min {
+                    continue;
+                }
+                tested += 1;
+                let v = r.viscosities(s, h, a).unwrap();
+                let td = t[0] * d.xx + t[1] * d.yy + 2.0 * t[2] * d.xy;
+                let div = d.xx + d.yy;
+                let want = [
+                    2.0 * v.eta * d.xx + (v.zeta - v.eta) * div - t[0] * td,
+                    2.0 * v.eta * d.yy + (v.zeta - v.eta) * div - t[1] * td,
+                    2.0 * v.eta * d.xy - t[2] * td,
+                ];
+                // a perturbation of 1e-5 of the state: the differences' error is of its square
+                let step = 1e-5 * r.delta(s) / r.delta(d);
+                let at = |k: f64| {
+                    r.stress(
+                        StrainRate {
+                            xx: s.xx + k * d.xx,
+                            yy: s.yy + k * d.yy,
+                            xy: s.xy + k * d.xy,
+                        },
+                        h,
+                        a,
+                    )
+                };
+                let (p, m) = (at(step), at(-step));
+                let fd = [
+                    (p.xx - m.xx) / (2.0 * step),
+                    (p.yy - m.yy) / (2.0 * step),
+                    (p.xy - m.xy) / (2.0 * step),
+                ];
+                let scale = want.iter().chain(&fd).fold(0.0f64, |m, x| m.max(x.abs()));
+                for c in 0..3 {
+                    assert!(
+                        (fd[c] - want[c]).abs() < 1e-6 * scale,
+                        "{pressure:?}: finite differences {fd:?}, tangent {want:?}"
+                    );
+                }
+            }
+            assert!(tested > 400, "{tested} plastic states");
+        }
+        let r = vp();
+        let slow = StrainRate {
+            xx: 0.5 * r.delta_min,
+            yy: 0.0,
+            xy: 0.0,
+        };
+        assert_eq!(r.plastic_tangent(slow, 1.0, 1.0), None);
     }
 
     #[test]

@@ -124,12 +124,15 @@ impl Geometry {
     /// the per-particle (ζ, η) of `visc` (exact: f is [`Geometry::cell_forces`] of those
     /// stresses at [`Geometry::strain_rates_with`]), plus, with `hourglass` = (the cells'
     /// viscosities, c), the hourglass control's pair terms 2κ_ij (u_i − u_j) without the
-    /// gradient corrections; symmetric positive semi-definite, N s/m per cell.
+    /// gradient corrections; symmetric positive semi-definite, N s/m per cell. With
+    /// `tangent`, the cells' stresses are those of the tangent law C(ζ, η) − t tᵀ instead
+    /// (t per cell, [`crate::rheology::Rheology::plastic_tangent`]).
     pub fn stress_matrix(
         &self,
         visc: &[(f64, f64)],
         released: &[bool],
         hourglass: Option<(&[Viscosities], f64)>,
+        tangent: Option<&[[f64; 3]]>,
     ) -> BlockMatrix {
         let n = self.n;
         let rows: Vec<(Vec<(u32, StrainRow)>, f64)> = (0..n)
@@ -154,12 +157,21 @@ impl Geometry {
                     let (row, w) = &rows[i as usize];
                     let (zeta, eta) = visc[i as usize];
                     // w D C, D = diag(1, 1, 2) the metric of (xx, yy, xy) in σ:ε̇
-                    let dc = [
+                    let mut dc = [
                         [zeta + eta, zeta - eta, 0.0],
                         [zeta - eta, zeta + eta, 0.0],
                         [0.0, 0.0, 4.0 * eta],
-                    ]
-                    .map(|r| r.map(|x| w * x));
+                    ];
+                    // − D t tᵀ D... as (D t)(D t)ᵀ with D t = (t_xx, t_yy, 2 t_xy)
+                    if let Some(t) = tangent.and_then(|t| t.get(i as usize)) {
+                        let dt = [t[0], t[1], 2.0 * t[2]];
+                        for (r, row) in dc.iter_mut().enumerate() {
+                            for (c, x) in row.iter_mut().enumerate() {
+                                *x -= dt[r] * dt[c];
+                            }
+                        }
+                    }
+                    let dc = dc.map(|r| r.map(|x| w * x));
                     let sk = row[p as usize].1;
                     // Sₖᵀ (w D C), 2×3
                     let mut left = [[0.0; 3]; 2];
@@ -204,9 +216,9 @@ mod tests {
     use crate::base::numeric::test_rng as rng;
     use crate::sph::{SymTensor, isotropic_viscous};
 
-    /// The assembled K reproduces the matrix-free force of linear viscous stresses to
-    /// rounding, on jittered packs in a box with walls holding and releasing the ice, for
-    /// both wall rules and both gradients; and it is symmetric.
+    /// The assembled K reproduces the matrix-free force of linear viscous stresses, and of
+    /// Newton's tangent law, to rounding, on jittered packs in a box with walls holding and
+    /// releasing the ice, for both wall rules and both gradients; and it is symmetric.
     #[test]
     fn the_assembled_stress_matrix_is_the_operator() {
         let mut seed = 11u64;
@@ -222,19 +234,38 @@ mod tests {
                     if p < n { (z, 0.25 * z) } else { (0.0, 0.0) }
                 })
                 .collect();
+            // Newton's plastic tangents t, |t|² up to ζ/2 (C − t tᵀ stays positive)
+            let tangent: Vec<[f64; 3]> = (0..n)
+                .map(|i| {
+                    let s = (0.5 * visc[i].0).sqrt() / 3f64.sqrt();
+                    [s * rng(&mut seed), s * rng(&mut seed), s * rng(&mut seed)]
+                })
+                .collect();
             let mut released_some = false;
             for case in 0..6 {
                 let (u, v) = random_velocities(n, case, &mut seed);
                 let released = g.released(&u, &v);
                 released_some |= released.iter().any(|&r| r);
                 let strain = g.strain_rates_with(&u, &v, &released);
+                // the odd cases with the tangent law σ = C ε̇ − t (t : ε̇)
+                let newton = case % 2 == 1;
                 let stress: Vec<SymTensor> = strain
                     .iter()
                     .zip(&visc)
-                    .map(|(e, (z, h))| isotropic_viscous(*e, *z, *h))
+                    .enumerate()
+                    .map(|(p, (e, (z, h)))| {
+                        let mut s = isotropic_viscous(*e, *z, *h);
+                        if let (true, Some(t)) = (newton, tangent.get(p)) {
+                            let te = t[0] * e.xx + t[1] * e.yy + 2.0 * t[2] * e.xy;
+                            s.xx -= t[0] * te;
+                            s.yy -= t[1] * te;
+                            s.xy -= t[2] * te;
+                        }
+                        s
+                    })
                     .collect();
                 let f = g.cell_forces(&stress, &released);
-                let k = g.stress_matrix(&visc, &released, None);
+                let k = g.stress_matrix(&visc, &released, None, newton.then_some(&tangent[..]));
                 let w: Vec<[f64; 2]> = u.iter().zip(&v).map(|(a, b)| [*a, *b]).collect();
                 let ku = k.apply(&w);
                 let scale = f.iter().map(|f| f[0].hypot(f[1])).fold(0.0, f64::max);
