@@ -401,35 +401,43 @@ fn free_drift_into_a_corner_converges_at_every_step() {
     assert_in_box(&sim, 250e3, 200e3, "free drift into a corner");
 }
 
-/// The sparse-LU preconditioner changes how the implicit steps' linear systems are solved, not
-/// what they solve: two days of the ridging channel (compact ice pushed onto the wall, plastic
-/// flow from the first step) in the same 1-h steps, converged to a tight `time.picard_tol`,
-/// end within 1 m of the block-Jacobi run at every cell (measured: 1 mm, with the ice moved
-/// 28 km), and the LU needs less than a third of the BiCGSTAB iterations (measured: 367
-/// against 2 732).
-#[test]
-fn the_sparse_lu_preconditioner_solves_the_same_steps_in_fewer_iterations() {
+/// Two days of the ridging channel (compact ice pushed onto the wall, plastic flow from the
+/// first step) in 1-h steps converged to `time.picard_tol` = 1e-5, with the key `set`: steps
+/// short enough that none is retried, so runs that differ in the solver take the same steps.
+fn tight_ridging(set: String) -> Simulation {
     let path = concat!(
         env!("CARGO_MANIFEST_DIR"),
         "/scenarios/ridging-consistent.toml"
     );
-    let run_with = |pre: &str| {
-        let set = [
-            format!("time.implicit_preconditioner=\"{pre}\""),
-            "time.picard_tol=1e-5".to_string(),
-            // steps short enough that none is retried, so both runs take the same steps
-            "time.implicit_step_s=3600".to_string(),
-        ];
-        let cfg = sphice::scenario::read(path, &set).unwrap();
-        run(cfg, 2.0)
-    };
+    let set = [
+        set,
+        "time.picard_tol=1e-5".to_string(),
+        "time.implicit_step_s=3600".to_string(),
+    ];
+    run(sphice::scenario::read(path, &set).unwrap(), 2.0)
+}
+
+/// The largest distance between the same cells of two runs, m.
+fn largest_separation(a: &sphice::cells::Cells, b: &sphice::cells::Cells) -> f64 {
+    assert_eq!(a.id, b.id);
+    (0..a.len())
+        .map(|i| (a.x[i] - b.x[i]).hypot(a.y[i] - b.y[i]))
+        .fold(0.0, f64::max)
+}
+
+/// The sparse-LU preconditioner changes how the implicit steps' linear systems are solved, not
+/// what they solve: two days of the ridging channel (compact ice pushed onto the wall, plastic
+/// flow from the first step) in the same 1-h steps, converged to a tight `time.picard_tol`,
+/// end within 1 m of the block-Jacobi run at every cell (measured: 1 mm, with the ice moved
+/// 28 km), and the LU needs less than a third of the BiCGSTAB iterations (measured: 254
+/// against 3 121).
+#[test]
+fn the_sparse_lu_preconditioner_solves_the_same_steps_in_fewer_iterations() {
+    let run_with = |pre: &str| tight_ridging(format!("time.implicit_preconditioner=\"{pre}\""));
     let lu = run_with("sparse-lu");
     let jacobi = run_with("block-jacobi");
-    let (a, b) = (&lu.cells, &jacobi.cells);
-    assert_eq!(a.id, b.id);
-    let worst = (0..a.len())
-        .map(|i| (a.x[i] - b.x[i]).hypot(a.y[i] - b.y[i]))
-        .fold(0.0, f64::max);
+    let a = &lu.cells;
+    let worst = largest_separation(a, &jacobi.cells);
     let moved = (0..a.len())
         .map(|i| (a.x[i] - a.origin[i].xy[0]).abs())
         .fold(0.0, f64::max);
@@ -461,26 +469,10 @@ fn the_sparse_lu_preconditioner_solves_the_same_steps_in_fewer_iterations() {
 /// (measured: 0.1 mm), with fewer outer iterations (measured: 163 against 215).
 #[test]
 fn the_newton_linearisation_converges_to_picards_steps_in_fewer_iterations() {
-    let path = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/scenarios/ridging-consistent.toml"
-    );
-    let run_with = |lin: &str| {
-        let set = [
-            format!("time.implicit_linearisation=\"{lin}\""),
-            "time.picard_tol=1e-5".to_string(),
-            "time.implicit_step_s=3600".to_string(),
-        ];
-        let cfg = sphice::scenario::read(path, &set).unwrap();
-        run(cfg, 2.0)
-    };
+    let run_with = |lin: &str| tight_ridging(format!("time.implicit_linearisation=\"{lin}\""));
     let newton = run_with("newton");
     let picard = run_with("picard");
-    let (a, b) = (&newton.cells, &picard.cells);
-    assert_eq!(a.id, b.id);
-    let worst = (0..a.len())
-        .map(|i| (a.x[i] - b.x[i]).hypot(a.y[i] - b.y[i]))
-        .fold(0.0, f64::max);
+    let worst = largest_separation(&newton.cells, &picard.cells);
     eprintln!(
         "largest position difference {worst:.4} m; outer iterations {} (Newton) and {} (Picard)",
         newton.stats.outer_iterations, picard.stats.outer_iterations
