@@ -148,6 +148,9 @@ pub struct ConsistentOperator {
     gs: Vec<f64>,
     /// L_i as the symmetric (xx, yy, xy).
     corr: Vec<SymTensor>,
+    /// L_i ∇W_ij and L_j ∇W_ij per pair (the corrected gradients every sum takes).
+    gl: Vec<[f64; 2]>,
+    gr: Vec<[f64; 2]>,
     /// Whether L_i = M_i⁻¹ (else the identity).
     corrected: Vec<bool>,
 }
@@ -212,6 +215,8 @@ impl ConsistentOperator {
             gs: Vec::new(),
             corr: Vec::with_capacity(n),
             corrected: Vec::with_capacity(n),
+            gl: Vec::new(),
+            gr: Vec::new(),
         };
         op.start.push(0);
         for Row { pairs, l, ok } in per {
@@ -224,6 +229,15 @@ impl ConsistentOperator {
             op.corr.push(l);
             op.corrected.push(ok);
         }
+        let (gl, gr) = (0..n)
+            .flat_map(|i| (op.start[i]..op.start[i + 1]).map(move |p| (i, p)))
+            .map(|(i, p)| {
+                let d = op.dw[p];
+                (op.corr[i].dot(d), op.corr[op.nbr[p] as usize].dot(d))
+            })
+            .unzip();
+        op.gl = gl;
+        op.gr = gr;
         op
     }
 
@@ -535,14 +549,12 @@ impl ConsistentOperator {
         vel: Option<(&[f64], &[f64])>,
         stress: Option<&[T]>,
     ) -> ([f64; 4], [f64; 2]) {
-        let li = self.corr[i];
         let mut grad = [0.0; 4]; // G_xx, G_xy, G_yx, G_yy
         let mut f = [0.0; 2];
         for p in self.start[i]..self.start[i + 1] {
             let j = self.nbr[p] as usize;
-            let dw = self.dw[p];
             let vj = self.vol[j];
-            let gij = li.dot(dw);
+            let gij = self.gl[p];
             if let Some((u, v)) = vel {
                 let (du, dv) = (vj * (u[j] - u[i]), vj * (v[j] - v[i]));
                 grad[0] += du * gij[0];
@@ -553,7 +565,7 @@ impl ConsistentOperator {
             if let Some(s) = stress {
                 // σ_i L_i ∇W_ij + σ_j L_j ∇W_ij = σ_i g_ij − σ_j g_ji
                 let a = s[i].apply(gij);
-                let b = s[j].apply(self.corr[j].dot(dw));
+                let b = s[j].apply(self.gr[p]);
                 f[0] += vj * (a[0] + b[0]);
                 f[1] += vj * (a[1] + b[1]);
             }
