@@ -90,6 +90,17 @@ impl CellConst {
     }
 }
 
+/// t (t : ε̇) for Newton's plastic tangent t at strain rate `e`: the stress the tangent
+/// takes away from the iterate's viscous law.
+fn tangent_stress(t: &[f64; 3], e: &SymTensor) -> SymTensor {
+    let te = t[0] * e.xx + t[1] * e.yy + 2.0 * t[2] * e.xy;
+    SymTensor {
+        xx: t[0] * te,
+        yy: t[1] * te,
+        xy: t[2] * te,
+    }
+}
+
 /// The linearisation at one iterate.
 struct Linear<'a> {
     g: &'a Geometry,
@@ -228,10 +239,10 @@ impl Linear<'_> {
             .map(|(e, v)| isotropic_viscous(*e, v.zeta, v.eta))
             .collect();
         for (s, (t, e)) in stress.iter_mut().zip(self.tangent.iter().zip(&strain)) {
-            let te = t[0] * e.xx + t[1] * e.yy + 2.0 * t[2] * e.xy;
-            s.xx -= t[0] * te;
-            s.yy -= t[1] * te;
-            s.xy -= t[2] * te;
+            let d = tangent_stress(t, e);
+            s.xx -= d.xx;
+            s.yy -= d.yy;
+            s.xy -= d.xy;
         }
         let f = self
             .g
@@ -651,12 +662,7 @@ impl CellSystem<'_> {
                 // is the force of the stresses t (t : ε̇(w)) per area
                 let mut st = vec![SymTensor::default(); strain.len()];
                 for (s, (t, e)) in st.iter_mut().zip(tangent.iter().zip(&strain)) {
-                    let te = t[0] * e.xx + t[1] * e.yy + 2.0 * t[2] * e.xy;
-                    *s = SymTensor {
-                        xx: t[0] * te,
-                        yy: t[1] * te,
-                        xy: t[2] * te,
-                    };
+                    *s = tangent_stress(t, e);
                 }
                 for (f, x) in fp.iter_mut().zip(g.cell_forces(&st, &released)) {
                     f[0] += x[0];

@@ -311,18 +311,16 @@ impl ConsistentOperator {
             .into_par_iter()
             .with_min_len(super::PAR_MIN_LEN)
             .map(|k| {
-                let lk = self.corr[k];
                 let vk = self.vol[k];
                 let mut own = [0.0; 2];
                 let mut d = SymTensor::default();
                 for p in self.start[k]..self.start[k + 1] {
                     let i = self.nbr[p] as usize;
-                    let dw = self.dw[p];
-                    let gk = lk.dot(dw);
+                    let gk = self.gl[p];
                     own[0] -= self.vol[i] * gk[0];
                     own[1] -= self.vol[i] * gk[1];
                     // g_ik = L_i ∇W_ik = −L_i ∇W_ki
-                    let gi = self.corr[i].dot(dw);
+                    let gi = self.gr[p];
                     add_block(&mut d, self.vol[i], visc[i], [-vk * gi[0], -vk * gi[1]]);
                 }
                 add_block(&mut d, vk, visc[k], own);
@@ -339,12 +337,11 @@ impl ConsistentOperator {
     /// every neighbour j, in order, then (i, −Σ_j V_j g_ij). The stress power weighs the row
     /// with V_i.
     pub fn gradient_row(&self, i: usize) -> Vec<(u32, [f64; 2])> {
-        let li = self.corr[i];
         let mut own = [0.0; 2];
         let mut row: Vec<(u32, [f64; 2])> = (self.start[i]..self.start[i + 1])
             .map(|p| {
                 let j = self.nbr[p];
-                let c = li.dot(self.dw[p]);
+                let c = self.gl[p];
                 let vj = self.vol[j as usize];
                 own[0] -= vj * c[0];
                 own[1] -= vj * c[1];
