@@ -199,10 +199,7 @@ fn ice_at_rest_against_a_coast_stays_at_rest() {
 fn the_analytic_ridging_state_balances_the_wind_at_rest() {
     use sphice::validate::ridging::{Channel, RidgingCase};
     let cfg = sphice::scenario::read(
-        concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/scenarios/ridging-consistent.toml"
-        ),
+        concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/ridging.toml"),
         &["sph.gradient=\"voronoi\"".into()],
     )
     .unwrap();
@@ -405,10 +402,7 @@ fn free_drift_into_a_corner_converges_at_every_step() {
 /// first step) in 1-h steps converged to `time.picard_tol` = 1e-5, with the key `set`: steps
 /// short enough that none is retried, so runs that differ in the solver take the same steps.
 fn tight_ridging(set: String) -> Simulation {
-    let path = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/scenarios/ridging-consistent.toml"
-    );
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/ridging.toml");
     let set = [
         set,
         "time.picard_tol=1e-5".to_string(),

@@ -83,11 +83,19 @@ fn central_error(set: &[String], h: f64) -> (f64, f64) {
     worst
 }
 
+/// The default (the consistent scheme's implicit solve) and the paper's scheme (RKF45, with
+/// its velocity smoothing, whose 20-neighbour gain is 0.9995) both reach the analytic state.
 #[test]
 fn free_drift_scenario_reaches_the_analytic_steady_state() {
-    let worst = central_error(&[], 1.0);
-    assert!(worst.0 < 0.005, "speed error {} %", 100.0 * worst.0);
-    assert!(worst.1 < 0.5, "direction error {}°", worst.1);
+    for set in [vec![], vec!["sph.scheme=\"lindsay-stern\"".to_string()]] {
+        let worst = central_error(&set, 1.0);
+        assert!(
+            worst.0 < 0.005,
+            "{set:?}: speed error {} %",
+            100.0 * worst.0
+        );
+        assert!(worst.1 < 0.5, "{set:?}: direction error {}°", worst.1);
+    }
 }
 
 /// The ROS2 integrator at the loose velocity tolerance it is run with (1e-2 m/s) reaches the

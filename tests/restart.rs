@@ -115,7 +115,7 @@ fn assert_a_restart_reproduces_the_straight_run(
 /// 8 days straight (writing a checkpoint at day 4), then 4 days from that checkpoint: the same
 /// trajectories, bit for bit, and the same budget and counts. With the growth table and the
 /// conserving Voronoi reset, so growth, creation (17 cells in 8 days) and the area reset all
-/// take part.
+/// take part, under the default scheme and its implicit solve.
 #[test]
 fn a_restart_reproduces_the_straight_run_bit_for_bit() {
     let cfg = scenario::read(
@@ -126,14 +126,23 @@ fn a_restart_reproduces_the_straight_run_bit_for_bit() {
         ],
     )
     .unwrap();
-    assert_a_restart_reproduces_the_straight_run(cfg, 8.0, "rkf45");
+    assert_a_restart_reproduces_the_straight_run(cfg, 8.0, "implicit");
 }
 
 /// The same with RKC, whose checkpoint also holds the spectral direction that warm-starts its
 /// next spectral-radius estimate: 4 days, restarted at day 2.
 #[test]
 fn an_rkc_restart_reproduces_the_straight_run_bit_for_bit() {
-    let cfg = scenario::read("arctic-2024", &["time.integrator=\"rkc\"".into()]).unwrap();
+    // RKC is explicit: it runs the paper's scheme (the consistent one's viscous regime is too
+    // stiff for it)
+    let cfg = scenario::read(
+        "arctic-2024",
+        &[
+            "sph.scheme=\"lindsay-stern\"".into(),
+            "time.integrator=\"rkc\"".into(),
+        ],
+    )
+    .unwrap();
     assert_a_restart_reproduces_the_straight_run(cfg, 4.0, "rkc");
 }
 

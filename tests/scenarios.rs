@@ -214,10 +214,10 @@ fn ridging_scenario_is_the_analytic_case() {
     assert!(d.xmax_m > s.upwind_edge_m + s.length_from_positions_m);
 }
 
-/// `scenarios/ridging-consistent.toml` is the same case under the consistent scheme: its
-/// resolved configuration differs from `ridging.toml`'s only in the scheme's keys.
+/// `scenarios/ridging-paper.toml` is the same case under the paper's scheme: its resolved
+/// configuration differs from `ridging.toml`'s only in the scheme's keys.
 #[test]
-fn ridging_consistent_differs_only_in_the_scheme() {
+fn ridging_paper_differs_only_in_the_scheme() {
     let read = |f: &str| {
         scenario::read(
             &format!("{}/scenarios/{f}", env!("CARGO_MANIFEST_DIR")),
@@ -225,37 +225,38 @@ fn ridging_consistent_differs_only_in_the_scheme() {
         )
         .unwrap()
     };
-    let (paper, mut consistent) = (read("ridging.toml"), read("ridging-consistent.toml"));
+    let (mut paper, consistent) = (read("ridging-paper.toml"), read("ridging.toml"));
     assert_eq!(consistent.sph.scheme, sphice::config::Scheme::Consistent);
+    assert_eq!(paper.sph.scheme, sphice::config::Scheme::LindsayStern);
     assert_eq!(
-        consistent.time.integrator(),
-        sphice::config::IntegratorKind::Implicit
+        (consistent.time.integrator(), paper.time.integrator()),
+        (
+            sphice::config::IntegratorKind::Implicit,
+            sphice::config::IntegratorKind::Rkf45
+        )
     );
-    consistent.scenario = paper.scenario.clone();
-    consistent.sph = paper.sph.clone();
-    consistent.time = paper.time.clone();
+    paper.scenario = consistent.scenario.clone();
+    paper.sph = consistent.sph.clone();
+    paper.time = consistent.time.clone();
     // the coastal force's reach follows the scheme (a penetration force only)
-    consistent.physics.coast_force_rcut_m = paper.physics.coast_force_rcut_m;
+    paper.physics.coast_force_rcut_m = consistent.physics.coast_force_rcut_m;
     // and so does the area the drag acts on
     assert_eq!(
         (paper.physics.drag_area, consistent.physics.drag_area),
         (Some(DragArea::Cell), Some(DragArea::Ice))
     );
-    consistent.physics.drag_area = paper.physics.drag_area;
-    assert_eq!(consistent, paper);
+    paper.physics.drag_area = consistent.physics.drag_area;
+    assert_eq!(paper, consistent);
 }
 
-/// `sphice validate-ridging` on a day of `scenarios/ridging-consistent.toml`: it scores the
+/// `sphice validate-ridging` on a day of `scenarios/ridging.toml`: it scores the
 /// run against the analytic case its configuration sets up and writes `ridging.json`; the
 /// volume is kept to rounding (the ice has not reached the wall yet, so the score itself is
 /// not the steady state's); a run of another case is refused by name.
 #[test]
 fn validate_ridging_scores_a_ridging_run() {
     let cfg = config(
-        &format!(
-            "{}/scenarios/ridging-consistent.toml",
-            env!("CARGO_MANIFEST_DIR")
-        ),
+        &format!("{}/scenarios/ridging.toml", env!("CARGO_MANIFEST_DIR")),
         &[],
         1.0,
     );

@@ -77,7 +77,9 @@ fn the_paper_tables_sweep_has_the_papers_rows() {
     );
     let none = v.iter().find(|x| x.value == "none").unwrap();
     assert_eq!(none.set, ["sph.smooth_velocity=false"]);
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/sweeps");
     for x in &v {
-        f.config(x, std::path::Path::new(".")).unwrap();
+        let c = f.config(x, std::path::Path::new(dir)).unwrap();
+        assert_eq!(c.sph.scheme, sphice::config::Scheme::LindsayStern);
     }
 }

@@ -224,7 +224,8 @@ mod tests {
         }
     }
 
-    /// `sph.scheme` brings its own defaults, each one key away: the paper's scheme its
+    /// `sph.scheme` (default `consistent`) brings its own defaults, each one key away: the
+    /// paper's scheme its
     /// pressure, explicit RKF45 and the drag on whole cells; the consistent one the Voronoi
     /// gradient, the contact at the ice's spacing, the replacement pressure, the implicit solve
     /// and the drag on the ice.
@@ -243,8 +244,11 @@ mod tests {
                 c.physics.p_star,
             )
         };
-        let paper = Config::from_toml_str("", &[]).unwrap();
-        assert_eq!(paper.sph.scheme, Scheme::LindsayStern);
+        assert_eq!(
+            Config::from_toml_str("", &[]).unwrap().sph.scheme,
+            Scheme::Consistent
+        );
+        let paper = Config::from_toml_str("", &["sph.scheme=\"lindsay-stern\"".into()]).unwrap();
         assert_eq!(
             keys(&paper),
             (
@@ -283,9 +287,11 @@ mod tests {
         assert_eq!(keys(&own), keys(&paper));
     }
 
+    /// Table 1's values under the paper's scheme; the consistent scheme's own defaults are
+    /// in `each_scheme_resolves_its_own_defaults`.
     #[test]
     fn empty_config_has_table1_defaults() {
-        let c = Config::from_toml_str("", &[]).unwrap();
+        let c = Config::from_toml_str("", &["sph.scheme=\"lindsay-stern\"".into()]).unwrap();
         assert_eq!(c.physics.cg, 0.0012);
         assert_eq!(c.physics.cw, 0.0055);
         assert_eq!(c.physics.wind_turning_deg, 30.0);

@@ -1349,6 +1349,9 @@ mod tests {
     use super::*;
     use crate::config::{DomainKind, IceInit, VectorFieldConfig};
 
+    /// The override that selects the paper's scheme, for the tests of its sums.
+    const PAPER: &str = "sph.scheme=\"lindsay-stern\"";
+
     fn dynamics(cfg: &Config) -> Dynamics {
         crate::scenario::build(cfg).unwrap().dynamics
     }
@@ -1414,7 +1417,7 @@ mod tests {
     fn coastal_force_values() {
         let cfg = Config::from_toml_str(
             "[domain]\nkind = \"box\"\nxmin_m = 0.0\nxmax_m = 2000e3\nymin_m = 0.0\nymax_m = 2000e3\n",
-            &[],
+            &[PAPER.into()],
         )
         .unwrap();
         let d = dynamics(&cfg);
@@ -1435,7 +1438,7 @@ mod tests {
     /// 1 N/m² (full strength is 10 N/m²), and directly behind the coast it is full strength.
     #[test]
     fn coastal_force_is_continuous_at_the_end_of_a_clipped_coastline() {
-        let cfg = crate::scenario::read("arctic-2024", &[]).unwrap();
+        let cfg = crate::scenario::read("arctic-2024", &[PAPER.into()]).unwrap();
         let d = dynamics(&cfg);
         let (x0, y0) = (-1_032_506.0, -585_384.0);
         let mut worst: f64 = 0.0;
@@ -1472,7 +1475,7 @@ mod tests {
     /// on the Arctic case.
     #[test]
     fn fused_advecting_velocity_equals_the_separate_sum() {
-        let cfg = crate::scenario::read("arctic-2024", &[]).unwrap();
+        let cfg = crate::scenario::read("arctic-2024", &[PAPER.into()]).unwrap();
         let mut sim = crate::simulation::Simulation::new(cfg).unwrap();
         sim.rebuild_neighbours();
         let mut pts = sim.points();
@@ -1506,7 +1509,7 @@ mod tests {
     /// as one moved by the same velocity.
     #[test]
     fn regression_a_drift_correction_deforms_the_cells_like_a_velocity() {
-        let mut cfg = Config::from_toml_str("", &[]).unwrap();
+        let mut cfg = Config::from_toml_str("", &[PAPER.into()]).unwrap();
         cfg.grid.nx = 12;
         cfg.grid.ny = 12;
         cfg.ice = IceInit::Uniform { h_m: 2.0, a: 0.9 };
@@ -1547,7 +1550,7 @@ mod tests {
     /// the four-point stress divergence vanishes in the interior (to rounding).
     #[test]
     fn uniform_translation_has_no_interior_stress_divergence() {
-        let mut cfg = Config::from_toml_str("", &[]).unwrap();
+        let mut cfg = Config::from_toml_str("", &[PAPER.into()]).unwrap();
         cfg.grid.nx = 20;
         cfg.grid.ny = 20;
         cfg.ice = IceInit::Uniform { h_m: 2.0, a: 0.95 };
@@ -1627,7 +1630,7 @@ a = 0.95
 [wind]
 kind = "zero"
 "#;
-        let mut cfg = Config::from_toml_str(toml, &[]).unwrap();
+        let mut cfg = Config::from_toml_str(toml, &[PAPER.into()]).unwrap();
         cfg.sph.stress_ref = sref;
         crate::scenario::build(&cfg).unwrap()
     }
@@ -1757,7 +1760,7 @@ kind = "zero"
     /// compact pack (the bug this test found). Shepard fixes A but pulls the interpolated h
     /// toward the parent cell: 85 % of the gradient. The linear (MLS) fit is exact.
     fn strength_gradient_at_rest(si: StressInterpolation) -> f64 {
-        let mut cfg = Config::from_toml_str("", &[]).unwrap();
+        let mut cfg = Config::from_toml_str("", &[PAPER.into()]).unwrap();
         cfg.grid.nx = 24;
         cfg.grid.ny = 24;
         cfg.ice = IceInit::Uniform { h_m: 2.0, a: 1.0 };

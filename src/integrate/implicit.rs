@@ -5,7 +5,9 @@
 //! that converged and double with each step that converges at once, back to the even split:
 //! a solve that fails costs its whole iteration budget, and going straight back to `step_s`
 //! after a hard step repeated that failure step after step. The sizes restart at `step_s` with
-//! every call (every full step), so a checkpoint between full steps needs no step state.
+//! every call (every full step), so a checkpoint between full steps needs no step state. As
+//! with the adaptive drivers, a call that needs more than `max_substeps` attempts (converged
+//! or not) stops with [`IntegrateError::TooManySubsteps`].
 
 use super::{IntegrateError, OdeSystem, StepStats};
 
@@ -42,6 +44,8 @@ pub struct Implicit {
     pub step_s: f64,
     /// Smallest step before the driver gives up, s.
     pub h_min: f64,
+    /// Most step attempts (solves) per call.
+    pub max_substeps: usize,
 }
 
 impl Implicit {
@@ -61,6 +65,7 @@ impl Implicit {
         let mut trial = y.to_vec();
         // the size to try next, below `step_s` while recovering from a retried step
         let mut next = self.step_s;
+        let mut attempts = 0usize;
         while t < tout - 1e-9 {
             let left = tout - t;
             let mut h = if next < self.step_s && next < left {
@@ -72,6 +77,15 @@ impl Implicit {
             };
             let mut retried = false;
             loop {
+                if attempts >= self.max_substeps {
+                    return Err(IntegrateError::TooManySubsteps {
+                        t,
+                        tout,
+                        h,
+                        max: self.max_substeps,
+                    });
+                }
+                attempts += 1;
                 trial.copy_from_slice(y);
                 match sys.implicit_step(t, h, &mut trial) {
                     None => {
@@ -171,6 +185,7 @@ mod tests {
         let mut imp = Implicit {
             step_s: 3600.0,
             h_min: 1.0,
+            max_substeps: 20_000,
         };
         let mut stats = StepStats::default();
         let mut y = [0.0];
@@ -190,5 +205,38 @@ mod tests {
         imp.integrate(&mut sys, 43_200.0, 86_400.0, &mut y, &mut stats)
             .unwrap();
         assert!(sys.attempts.iter().all(|a| a.1 == 3600.0 && a.2));
+    }
+
+    /// The attempts of one call are capped like the adaptive drivers' sub-steps: 12 h at 1-h
+    /// steps needs 12 solves, so a cap of 11 stops it at t = 11 h, naming the cap; failed
+    /// solves count too: where only 900-s steps converge, the two failures at 3600 and 1800 s
+    /// use up a cap of 2 at t = 0.
+    #[test]
+    fn the_attempts_of_a_call_are_capped() {
+        let run = |limit: f64, max: usize| {
+            let mut sys = Hard {
+                limit,
+                until: f64::INFINITY,
+                attempts: vec![],
+            };
+            let mut imp = Implicit {
+                step_s: 3600.0,
+                h_min: 1.0,
+                max_substeps: max,
+            };
+            let mut y = [0.0];
+            imp.integrate(&mut sys, 0.0, 43_200.0, &mut y, &mut StepStats::default())
+        };
+        assert!(run(3600.0, 12).is_ok());
+        match run(3600.0, 11) {
+            Err(IntegrateError::TooManySubsteps { t, max, .. }) => {
+                assert_eq!((t, max), (11.0 * 3600.0, 11));
+            }
+            other => panic!("{other:?}"),
+        }
+        match run(900.0, 2) {
+            Err(IntegrateError::TooManySubsteps { t, h, .. }) => assert_eq!((t, h), (0.0, 900.0)),
+            other => panic!("{other:?}"),
+        }
     }
 }

@@ -74,6 +74,7 @@ impl Integrator {
             IntegratorKind::Implicit => Integrator::Implicit(Implicit {
                 step_s: opts.h_initial,
                 h_min: opts.h_min,
+                max_substeps: opts.max_substeps,
             }),
         }
     }

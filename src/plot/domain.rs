@@ -102,6 +102,21 @@ fn nearest_neighbours(cells: &[Xy], coast: &[Xy], i: usize, k: usize) -> Vec<Nei
     all.into_iter().take(k).map(|(_, n)| n).collect()
 }
 
+/// The other cells within `radius` of cell `i`, nearest first (the consistent scheme's
+/// neighbours: its boundary particles lie on land, not at the coastal points).
+fn cells_within(cells: &[Xy], i: usize, radius: f64) -> Vec<Neighbour> {
+    let p = cells[i];
+    let d2 = |q: &Xy| (q.0 - p.0).powi(2) + (q.1 - p.1).powi(2);
+    let mut all: Vec<(f64, Neighbour)> = cells
+        .iter()
+        .enumerate()
+        .filter(|&(j, q)| j != i && d2(q) <= radius * radius)
+        .map(|(j, q)| (d2(q), Neighbour::Cell(j)))
+        .collect();
+    all.sort_by(|a, b| a.0.total_cmp(&b.0));
+    all.into_iter().map(|(_, n)| n).collect()
+}
+
 /// `"YYYY-MM-DD HH:MM UTC"` of `time_s` seconds after the reference time of
 /// CF units `"seconds since ..."`, or `None` if the units cannot be parsed.
 fn record_date(units: Option<&str>, time_s: f64) -> Option<String> {
@@ -135,7 +150,11 @@ impl DomainFigure {
                 traj_path.display()
             );
         };
-        let neighbours = nearest_neighbours(&cells.xy, &coast, marked, sph.neighbours);
+        let neighbours = if sph.consistent {
+            cells_within(&cells.xy, marked, sph.support_m)
+        } else {
+            nearest_neighbours(&cells.xy, &coast, marked, sph.neighbours)
+        };
         let scenario = cells
             .scenario
             .clone()
@@ -178,7 +197,7 @@ impl DomainFigure {
                 (q.0 - p.0).hypot(q.1 - p.1)
             })
             .fold(0.0, f64::max);
-        1.2 * far.max(self.sph.length_scale_m)
+        1.2 * far.max(self.sph.radius_m())
     }
 
     /// Draws the points, the marked cell, its neighbours and the circle of
@@ -243,14 +262,14 @@ impl DomainFigure {
             chart.draw_series(spokes).map_err(draw_err)?;
         }
 
-        // Circle of radius L, clipped like any polyline.
-        let l_km = self.sph.length_scale_m / 1e3;
+        // Circle of radius L (r_s), clipped like any polyline.
+        let radius = self.sph.radius_m();
         let ring: Vec<Xy> = (0..=240)
             .map(|i| {
                 let a = f64::from(i) / 240.0 * std::f64::consts::TAU;
                 (
-                    self.cells.xy[self.marked].0 + self.sph.length_scale_m * a.cos(),
-                    self.cells.xy[self.marked].1 + self.sph.length_scale_m * a.sin(),
+                    self.cells.xy[self.marked].0 + radius * a.cos(),
+                    self.cells.xy[self.marked].1 + radius * a.sin(),
                 )
             })
             .collect();
@@ -263,10 +282,14 @@ impl DomainFigure {
                 .map_err(draw_err)?;
             if first {
                 first = false;
-                anno.label(format!("Circle of radius L = {} km", fmt_km(l_km)))
-                    .legend(move |(x, y)| {
-                        PathElement::new(vec![(x - 12, y), (x + 12, y)], circle_style)
-                    });
+                anno.label(if self.sph.consistent {
+                    format!("The kernel's support, r_s = {} km", fmt_km(radius / 1e3))
+                } else {
+                    format!("Circle of radius L = {} km", fmt_km(radius / 1e3))
+                })
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x - 12, y), (x + 12, y)], circle_style)
+                });
             }
         }
 
@@ -282,10 +305,14 @@ impl DomainFigure {
             )
             .map_err(draw_err)?;
         if legend {
-            anno.label(format!(
-                "Its {} nearest neighbours (cells and coast)",
-                self.neighbours.len()
-            ))
+            anno.label(if self.sph.consistent {
+                format!("Its {} neighbours within r_s", self.neighbours.len())
+            } else {
+                format!(
+                    "Its {} nearest neighbours (cells and coast)",
+                    self.neighbours.len()
+                )
+            })
             .legend(move |c| Circle::new(c, r_nb, nb_style));
         }
 
@@ -372,12 +399,19 @@ impl Figure for DomainFigure {
             ((w / 2) as i32, (22.0 * s) as i32),
         )
         .map_err(draw_err)?;
+        let stencil = if self.sph.consistent {
+            format!("Wendland C2, r_s = {} km", fmt_km(self.sph.support_m / 1e3))
+        } else {
+            format!(
+                "L = {} km, {} neighbours",
+                fmt_km(self.sph.length_scale_m / 1e3),
+                self.sph.neighbours
+            )
+        };
         let subtitle = format!(
-            "{} cells, {} coastal points · EPSG:3413 polar stereographic plane · L = {} km, {} neighbours",
+            "{} cells, {} coastal points · EPSG:3413 polar stereographic plane · {stencil}",
             self.cells.xy.len(),
             self.coast.len(),
-            fmt_km(self.sph.length_scale_m / 1e3),
-            self.sph.neighbours
         );
         top.draw_text(
             &subtitle,
@@ -513,5 +547,40 @@ impl Figure for DomainFigure {
             .map_err(draw_err)?;
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// On a square lattice of spacing Δx the support r_s = 2.5Δx holds the 20 nodes with
+    /// i² + j² ≤ 6.25 (the 4 at Δx, 4 at √2Δx, 4 at 2Δx, 8 at √5Δx), nearest first; the paper's
+    /// k nearest neighbours take coastal points nearer than a cell.
+    #[test]
+    fn the_neighbourhoods_of_each_scheme() {
+        let dx = 100e3;
+        let cells: Vec<Xy> = (0..81)
+            .map(|k| (f64::from(k % 9) * dx, f64::from(k / 9) * dx))
+            .collect();
+        let centre = 40;
+        let nb = cells_within(&cells, centre, 2.5 * dx);
+        assert_eq!(nb.len(), 20);
+        let dist = |n: &Neighbour| match *n {
+            Neighbour::Cell(j) => {
+                (cells[j].0 - cells[centre].0).hypot(cells[j].1 - cells[centre].1) / dx
+            }
+            Neighbour::Coast(_) => unreachable!(),
+        };
+        let d: Vec<f64> = nb.iter().map(dist).collect();
+        assert!(d.windows(2).all(|w| w[0] <= w[1]));
+        assert!(
+            (d[0] - 1.0).abs() < 1e-12 && (d[19] - 5f64.sqrt()).abs() < 1e-12,
+            "{d:?}"
+        );
+        let coast = [(cells[centre].0 + 0.5 * dx, cells[centre].1)];
+        let paper = nearest_neighbours(&cells, &coast, centre, 5);
+        assert_eq!(paper[0], Neighbour::Coast(0));
+        assert_eq!(paper.len(), 5);
     }
 }

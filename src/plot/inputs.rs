@@ -308,13 +308,30 @@ fn read_first_record_inner(path: &Path) -> Result<FirstRecord> {
 /// SPH settings read from the resolved `config.toml`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SphSettings {
-    /// `sph.length_scale_m`: smoothing length L, m.
+    /// `sph.scheme` is `"consistent"` (a config without the key is of the paper's scheme).
+    pub consistent: bool,
+    /// `sph.length_scale_m`: smoothing length L of the paper's scheme, m.
     pub length_scale_m: f64,
-    /// `sph.neighbours`: number of neighbours of a cell.
+    /// `sph.support_m`: the consistent scheme's kernel support r_s, m (L where absent).
+    pub support_m: f64,
+    /// `sph.neighbours`: number of neighbours of a cell under the paper's scheme.
     pub neighbours: usize,
 }
 
-/// Reads `sph.length_scale_m` and `sph.neighbours` from a resolved config.
+impl SphSettings {
+    /// The radius of a cell's neighbourhood: r_s under the consistent scheme, L under the
+    /// paper's.
+    pub fn radius_m(&self) -> f64 {
+        if self.consistent {
+            self.support_m
+        } else {
+            self.length_scale_m
+        }
+    }
+}
+
+/// Reads `sph.scheme`, `sph.length_scale_m`, `sph.support_m` and `sph.neighbours` from a
+/// resolved config.
 pub fn read_sph_settings(path: &Path) -> Result<SphSettings> {
     let text = crate::base::limits::read_config_text(path, "config file")?;
     parse_sph_settings(&text).with_context(|| format!("invalid config file {}", path.display()))
@@ -326,23 +343,34 @@ fn parse_sph_settings(text: &str) -> Result<SphSettings> {
         .get("sph")
         .and_then(toml::Value::as_table)
         .ok_or_else(|| anyhow!("no [sph] table"))?;
-    let length_scale_m = match sph.get("length_scale_m") {
-        Some(toml::Value::Float(v)) => *v,
-        Some(toml::Value::Integer(v)) => *v as f64,
-        Some(v) => bail!("sph.length_scale_m = {v} is not a number"),
-        None => bail!("no sph.length_scale_m (expected the resolved config of a run)"),
+    let length = |key: &str| -> Result<Option<f64>> {
+        let v = match sph.get(key) {
+            Some(toml::Value::Float(v)) => *v,
+            Some(toml::Value::Integer(v)) => *v as f64,
+            Some(v) => bail!("sph.{key} = {v} is not a number"),
+            None => return Ok(None),
+        };
+        ensure!(v.is_finite() && v > 0.0, "sph.{key} = {v} must be positive");
+        Ok(Some(v))
     };
-    ensure!(
-        length_scale_m.is_finite() && length_scale_m > 0.0,
-        "sph.length_scale_m = {length_scale_m} must be positive"
-    );
+    let length_scale_m = length("length_scale_m")?
+        .ok_or_else(|| anyhow!("no sph.length_scale_m (expected the resolved config of a run)"))?;
+    let support_m = length("support_m")?.unwrap_or(length_scale_m);
     let neighbours = match sph.get("neighbours") {
         Some(toml::Value::Integer(v)) if *v > 0 => *v as usize,
         Some(v) => bail!("sph.neighbours = {v} is not a positive integer"),
         None => bail!("no sph.neighbours (expected the resolved config of a run)"),
     };
+    let consistent = match sph.get("scheme") {
+        Some(toml::Value::String(s)) if s == "consistent" => true,
+        Some(toml::Value::String(s)) if s == "lindsay-stern" => false,
+        Some(v) => bail!("sph.scheme = {v} is not \"consistent\" or \"lindsay-stern\""),
+        None => false,
+    };
     Ok(SphSettings {
+        consistent,
         length_scale_m,
+        support_m,
         neighbours,
     })
 }

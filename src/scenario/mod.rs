@@ -26,6 +26,10 @@ pub const BUILTIN: &[(&str, &str)] = &[
         "arctic-2024",
         include_str!("../../scenarios/arctic-2024.toml"),
     ),
+    (
+        "arctic-2024-paper",
+        include_str!("../../scenarios/arctic-2024-paper.toml"),
+    ),
 ];
 
 /// The scenario `cargo run --release` runs when no command is given.
@@ -363,16 +367,31 @@ mod tests {
         );
     }
 
-    /// The fast Arctic scenario differs from arctic-2024 only in its name, integrator and
+    /// The paper's Arctic scenario is arctic-2024 with `sph.scheme = "lindsay-stern"` and
+    /// nothing else, that scheme's own defaults resolved.
+    #[test]
+    fn the_paper_scenario_is_arctic_2024_under_the_paper_scheme() {
+        let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/");
+        let mut c = read("arctic-2024-paper", &[]).unwrap();
+        assert_eq!(
+            c,
+            read(&format!("{dir}arctic-2024-paper.toml"), &[]).unwrap()
+        );
+        let a = read("arctic-2024", &["sph.scheme=\"lindsay-stern\"".into()]).unwrap();
+        assert_eq!(c.sph.scheme, crate::config::Scheme::LindsayStern);
+        assert_eq!(c.time.integrator(), crate::config::IntegratorKind::Rkf45);
+        assert_eq!(c.physics.p_star(), 5000.0);
+        c.scenario = a.scenario.clone();
+        assert_eq!(c, a);
+    }
+
+    /// The fast Arctic scenario differs from the paper's only in its name, integrator and
     /// tolerances.
     #[test]
-    fn the_fast_scenario_is_arctic_2024_with_ros2_at_a_loose_tolerance() {
-        let path = concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/scenarios/arctic-2024-fast.toml"
-        );
-        let mut c = read(path, &[]).unwrap();
-        let a = read("arctic-2024", &[]).unwrap();
+    fn the_fast_scenario_is_the_paper_one_with_ros2_at_a_loose_tolerance() {
+        let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/");
+        let mut c = read(&format!("{dir}arctic-2024-fast.toml"), &[]).unwrap();
+        let a = read("arctic-2024-paper", &[]).unwrap();
         assert_eq!(c.time.integrator(), crate::config::IntegratorKind::Ros2);
         assert_eq!(c.time.tol_velocity_ms, 0.1);
         assert_eq!(c.time.tol_position_m, 200.0);

@@ -287,7 +287,9 @@ fn yearly_ranges_and_export_per_year() {
 #[test]
 fn conserving_ice_smoothing_keeps_volume_where_shepard_makes_it() {
     let run = |rule: IceSmoothing, uniform: bool| {
-        let mut cfg = crate::scenario::read("free-drift", &[]).unwrap();
+        // the paper's scheme smooths h and A; the consistent one does not
+        let mut cfg =
+            crate::scenario::read("free-drift", &["sph.scheme=\"lindsay-stern\"".into()]).unwrap();
         cfg.sph.ice_smoothing = rule;
         cfg.sph.smooth_velocity = Some(false);
         let mut sim = Simulation::new(cfg).unwrap();

@@ -64,13 +64,14 @@ pub enum Scheme {
     /// advecting velocity (docs/model.md §2–§4). The keys `stress_interpolation`,
     /// `gradient_correction`, `stress_ref`, `advect`, `advect_length_m` and `advect_coast`
     /// belong to it.
-    #[default]
     LindsayStern,
     /// The consistent operator pair (docs/model.md §13): Wendland C2 kernel over every
     /// particle within `support_m`, corrected strain rates at the cells and the stress force
     /// as their exact negative adjoint (momentum-conserving and dissipative), continuity with
     /// the same divergence, and boundary particles on land (`wall`) that hold the ice without
-    /// pushing it.
+    /// pushing it. The default: it passes the physical tests the paper's sums fail
+    /// (docs/model.md §13.9).
+    #[default]
     Consistent,
 }
 
