@@ -842,6 +842,25 @@ impl Geometry {
         (self.gather(f, released), phi)
     }
 
+    /// The hourglass control's pairs at the cells' shear viscosities in `visc` and coefficient
+    /// `c`, for [`Geometry::hourglass_forces_at`].
+    pub fn hourglass_pairs(&self, visc: &[Viscosities], c: f64) -> crate::sph::HourglassPairs {
+        self.op.hourglass_pairs_at(&self.shear(visc), c, self.n)
+    }
+
+    /// The forces of [`Geometry::hourglass_forces`] with the pairs `hp` of its viscosities and
+    /// coefficient, to the bit, for repeated applications at fixed viscosities.
+    pub fn hourglass_forces_at(
+        &self,
+        hp: &crate::sph::HourglassPairs,
+        u: &[f64],
+        v: &[f64],
+        released: &[bool],
+    ) -> Vec<[f64; 2]> {
+        let (uu, vv) = self.velocities(u, v, released);
+        self.gather(self.op.hourglass_forces_at(hp, &uu, &vv), released)
+    }
+
     /// 2 Σ_j κ_kj per cell (kg/s), the hourglass control's own-velocity coupling, for the
     /// cells' shear viscosities in `visc`.
     pub fn hourglass_diagonal(&self, visc: &[Viscosities], c: f64) -> Vec<f64> {

@@ -108,8 +108,7 @@ struct Linear<'a> {
     /// The law linearised at the iterate, per particle; the hourglass control's viscosities
     /// there and its coefficient.
     vs: Vec<Viscosities>,
-    hg_vs: Vec<Viscosities>,
-    hourglass: f64,
+    hg: Option<crate::sph::HourglassPairs>,
     /// Newton's plastic tangents t per cell (empty: Picard's linearisation).
     tangent: &'a [[f64; 3]],
     /// −∂τ_w/∂u at the iterate per cell, kg/m²/s: the water drag's Newton linearisation.
@@ -266,9 +265,16 @@ impl Linear<'_> {
             s.yy -= d.yy;
             s.xy -= d.xy;
         }
-        let f = self
-            .g
-            .stress_forces(&stress, &u, &v, &self.released, &self.hg_vs, self.hourglass);
+        let mut f = self.g.cell_forces(&stress, &self.released);
+        if let Some(hp) = &self.hg {
+            for (f, h) in f
+                .iter_mut()
+                .zip(self.g.hourglass_forces_at(hp, &u, &v, &self.released))
+            {
+                f[0] += h[0];
+                f[1] += h[1];
+            }
+        }
         let vol = self.g.cell_volumes();
         w.iter()
             .enumerate()
@@ -747,8 +753,7 @@ impl CellSystem<'_> {
                 g: &g,
                 cells: &cells,
                 vs,
-                hg_vs,
-                hourglass: hg,
+                hg: hourglass.map(|(vs, c)| g.hourglass_pairs(vs, c)),
                 tangent: &tangent,
                 drag,
                 released: released.clone(),

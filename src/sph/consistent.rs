@@ -155,6 +155,15 @@ pub struct ConsistentOperator {
     corrected: Vec<bool>,
 }
 
+/// The hourglass control's pairs of the first `mobile` particles at fixed viscosities
+/// ([`ConsistentOperator::hourglass_pairs_at`]): per particle, its partners j with the offset
+/// r_ij = x_j − x_i and the coefficient κ_ij, (j, [r_x, r_y, κ]).
+#[derive(Debug, Clone, Default)]
+pub struct HourglassPairs {
+    start: Vec<usize>,
+    pairs: Vec<(u32, [f64; 3])>,
+}
+
 impl ConsistentOperator {
     /// The operator for particles at (`x`, `y`) with volumes `vol`, neighbours within `radius`
     /// of each other under kernel `kern` (a [`super::Wendland`] with `radius` its support, so
@@ -442,6 +451,76 @@ impl ConsistentOperator {
             .map(|((d, _, _), c)| [d[0] + c[0], d[1] + c[1]])
             .collect();
         (f, phi)
+    }
+
+    /// The hourglass control's pairs at fixed viscosities `eta` and coefficient `c`
+    /// ([`ConsistentOperator::hourglass`] as a linear map of the velocities, for an implicit
+    /// solve's repeated applications): each pair's partner, offset r_ij and κ_ij, gathered
+    /// once.
+    pub fn hourglass_pairs_at(&self, eta: &[f64], c: f64, mobile: usize) -> HourglassPairs {
+        self.check_len(eta.len());
+        let mut hp = HourglassPairs {
+            start: Vec::with_capacity(mobile.min(self.len()) + 1),
+            pairs: Vec::new(),
+        };
+        hp.start.push(0);
+        for i in 0..mobile.min(self.len()) {
+            for p in self.start[i]..self.start[i + 1] {
+                let j = self.nbr[p] as usize;
+                let g = self.gs[p];
+                if j >= mobile || g == 0.0 {
+                    continue;
+                }
+                let r = [-self.dw[p][0] / g, -self.dw[p][1] / g];
+                hp.pairs
+                    .push((j as u32, [r[0], r[1], self.kappa(eta, c, i, j, g)]));
+            }
+            hp.start.push(hp.pairs.len());
+        }
+        hp
+    }
+
+    /// The forces of [`ConsistentOperator::hourglass`] with the pairs `hp` (of the same
+    /// viscosities, coefficient and `mobile`), to the bit.
+    pub fn hourglass_forces_at(&self, hp: &HourglassPairs, u: &[f64], v: &[f64]) -> Vec<[f64; 2]> {
+        let grad = self.velocity_gradients(u, v);
+        let mobile = hp.start.len() - 1;
+        let per: Vec<([f64; 2], [f64; 4])> = (0..self.len())
+            .into_par_iter()
+            .with_min_len(super::PAR_MIN_LEN)
+            .map(|i| {
+                let (mut f, mut sm) = ([0.0; 2], [0.0; 4]);
+                if i >= mobile {
+                    return (f, sm);
+                }
+                let gi = grad[i];
+                for &(j, [r0, r1, k]) in &hp.pairs[hp.start[i]..hp.start[i + 1]] {
+                    let j = j as usize;
+                    let gj = grad[j];
+                    let e = [
+                        u[j] - u[i] - 0.5 * ((gi[0] + gj[0]) * r0 + (gi[1] + gj[1]) * r1),
+                        v[j] - v[i] - 0.5 * ((gi[2] + gj[2]) * r0 + (gi[3] + gj[3]) * r1),
+                    ];
+                    f[0] += 2.0 * k * e[0];
+                    f[1] += 2.0 * k * e[1];
+                    sm[0] -= k * e[0] * r0;
+                    sm[1] -= k * e[0] * r1;
+                    sm[2] -= k * e[1] * r0;
+                    sm[3] -= k * e[1] * r1;
+                }
+                (f, sm)
+            })
+            .collect();
+        let stress: Vec<[f64; 4]> = per
+            .iter()
+            .zip(&self.vol)
+            .map(|((_, s), &vi)| s.map(|x| x / vi))
+            .collect();
+        let chain = self.forces_general(&stress);
+        per.iter()
+            .zip(chain)
+            .map(|((d, _), c)| [d[0] + c[0], d[1] + c[1]])
+            .collect()
     }
 
     /// The hourglass error of pair `p` (i, j) of the first `mobile` particles, with the
@@ -1084,7 +1163,8 @@ mod tests {
 
     /// The hourglass control is exactly dissipative (Σ u·f = −2Φ), conserves momentum, leaves
     /// linear fields alone everywhere and quadratic fields in the interior of a lattice, and
-    /// damps the 2Δx mode that has no strain rate.
+    /// damps the 2Δx mode that has no strain rate; its gathered pairs give its forces to the
+    /// bit.
     #[test]
     fn hourglass_control_damps_only_what_the_gradients_miss() {
         let mut rng = Rng(31);
@@ -1096,6 +1176,9 @@ mod tests {
             let (u, v) = random_velocity(n, 0.1, &mut rng);
             let mobile = if case % 2 == 0 { n } else { n - 15 };
             let (f, phi) = op.hourglass(&u, &v, &eta, 1.0, mobile);
+            // the same forces, to the bit, from the pairs gathered at these viscosities
+            let hp = op.hourglass_pairs_at(&eta, 1.0, mobile);
+            assert!(op.hourglass_forces_at(&hp, &u, &v) == f, "case {case}");
             let power: f64 = (0..n).map(|i| u[i] * f[i][0] + v[i] * f[i][1]).sum();
             let scale: f64 = (0..n)
                 .map(|i| (u[i] * f[i][0]).abs() + (v[i] * f[i][1]).abs())

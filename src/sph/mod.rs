@@ -15,7 +15,7 @@ pub mod voronoi;
 pub mod wendland;
 
 pub use consistent::{
-    ConsistentOperator, Evaluation, MIN_EIGENVALUE, SymTensor, isotropic_viscous,
+    ConsistentOperator, Evaluation, HourglassPairs, MIN_EIGENVALUE, SymTensor, isotropic_viscous,
 };
 pub use options::{
     AdvectKind, GradientKind, IceSmoothing, KernelKind, Scheme, SphConfig, StressInterpolation,
