@@ -209,28 +209,6 @@ fn jacobi_blocks(
         .collect()
 }
 
-/// The pattern of the last step's assembled operator and its symbolic LU, kept from one implicit
-/// step to the next: the symbolic analysis of a pattern is a tenth of an Arctic run's time, and
-/// the pattern changes only when the cells' Voronoi neighbours or the wall's contact do. A
-/// pattern is reused only if its entries' (row, column) sequence is the same, so the factors,
-/// and every result, are those of a fresh analysis.
-#[derive(Default)]
-pub struct PatternCache(Option<(Vec<(usize, usize)>, Pattern)>);
-
-impl PatternCache {
-    /// The symbolic analysis for the entries `e` of a system of `n` cells: the kept one if
-    /// its pattern is `e`'s, else a new one (kept in its place); `None` if faer refuses it.
-    fn get(&mut self, n: usize, e: &[(usize, usize, f64)]) -> Option<&Pattern> {
-        let same = self.0.as_ref().is_some_and(|(idx, _)| {
-            idx.len() == e.len() && idx.iter().zip(e).all(|(a, b)| *a == (b.0, b.1))
-        });
-        if !same {
-            self.0 = Pattern::new(n, e).map(|p| (e.iter().map(|x| (x.0, x.1)).collect(), p));
-        }
-        self.0.as_ref().map(|(_, p)| p)
-    }
-}
-
 impl Pattern {
     fn new(n: usize, e: &[(usize, usize, f64)]) -> Option<Self> {
         let idx: Vec<Pair<usize, usize>> =
@@ -649,6 +627,7 @@ impl CellSystem<'_> {
         let newton = settings.linearisation == ImplicitLinearisation::Newton;
         let mut anderson = Anderson::new(settings.anderson_depth);
         let mut moved = false;
+        let mut pattern: Option<Pattern> = None;
         let mut factors: Option<Lu<usize, f64>> = None;
         let mut last_linear = 0;
         loop {
@@ -740,8 +719,11 @@ impl CellSystem<'_> {
                 let t = (!tangent.is_empty()).then_some(&tangent[..]);
                 let k = g.stress_matrix(&visc, &released, hourglass, t);
                 let e = entries(&k, &local, vol);
+                if pattern.is_none() {
+                    pattern = Pattern::new(n, &e);
+                }
                 // a singular assembly keeps the blocks
-                factors = self.lu_pattern.get(n, &e).and_then(|p| p.factorise(&e));
+                factors = pattern.as_ref().and_then(|p| p.factorise(&e));
                 report.factorisations += 1;
             }
             // the blocks only where there are no factors (block Jacobi, or a singular assembly)
@@ -848,48 +830,6 @@ impl CellSystem<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    /// The pattern cache analyses a pattern once and reuses it for new values on it, and the
-    /// factors it gives solve the system as a fresh analysis's do; a new pattern replaces it.
-    #[test]
-    fn the_pattern_cache_reuses_an_unchanged_pattern_only() {
-        // two cells: a 4×4 system, the coupling blocks of cell 0 and 1 both present or not
-        let entries = |scale: f64, coupled: bool| {
-            let mut e = vec![];
-            for i in 0..4 {
-                for j in 0..4 {
-                    if i / 2 == j / 2 || coupled {
-                        let x = if i == j {
-                            4.0 + i as f64
-                        } else {
-                            0.5 + 0.1 * (i + j) as f64
-                        };
-                        e.push((i, j, scale * x));
-                    }
-                }
-            }
-            e
-        };
-        let solve = |lu: &Lu<usize, f64>| {
-            let mut b = [1.0, -2.0, 0.5, 3.0];
-            lu.solve_in_place(MatMut::from_column_major_slice_mut(&mut b, 4, 1));
-            b
-        };
-        let mut cache = PatternCache::default();
-        let first = cache.get(2, &entries(1.0, true)).unwrap() as *const Pattern;
-        let e2 = entries(2.0, true);
-        let again = cache.get(2, &e2).unwrap();
-        assert!(
-            std::ptr::eq(first, again),
-            "an unchanged pattern is analysed again"
-        );
-        let reused = solve(&again.factorise(&e2).unwrap());
-        let fresh = solve(&Pattern::new(2, &e2).unwrap().factorise(&e2).unwrap());
-        assert_eq!(reused, fresh);
-        let e3 = entries(1.0, false);
-        let other = cache.get(2, &e3).unwrap();
-        assert_eq!(other.matrix.compute_nnz(), e3.len());
-    }
 
     /// The linear contraction u ↦ M u + c on three cells, M with eigenvalues from 0.5 to 0.95
     /// (a slow Picard iteration), and its fixed point.

@@ -11,7 +11,7 @@ use rayon::prelude::*;
 
 pub use consistent::{BlockMatrix, Consistent, Evaluated, Frame, Geometry};
 pub use energy::EnergyBudget;
-pub use implicit::{ImplicitSettings, PatternCache};
+pub use implicit::ImplicitSettings;
 
 use crate::cells::Cells;
 use crate::config::{
@@ -1063,8 +1063,6 @@ pub struct CellSystem<'a> {
     /// The cells' divergence at the start of the implicit step just solved, 1/s, when its
     /// motion is trapezoidal: `accepted` averages it with the end's.
     pub start_divergence: Option<Vec<f64>>,
-    /// The sparse-LU pattern of the last implicit step, reused while it holds.
-    pub lu_pattern: PatternCache,
 }
 
 impl<'a> CellSystem<'a> {
@@ -1147,7 +1145,6 @@ impl<'a> CellSystem<'a> {
             frame,
             energy: None,
             start_divergence: None,
-            lu_pattern: PatternCache::default(),
         }
     }
 

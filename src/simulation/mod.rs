@@ -73,8 +73,6 @@ pub struct Simulation {
     neighbours: NeighbourLists,
     last_rebuild: Option<f64>,
     rk: Integrator,
-    /// The implicit solve's sparse-LU pattern, kept across full steps (it changes no result).
-    lu_pattern: crate::dynamics::PatternCache,
     y: Vec<f64>,
     tol: Vec<f64>,
     duration: f64,
@@ -159,7 +157,6 @@ impl Simulation {
             neighbours: NeighbourLists::default(),
             last_rebuild: None,
             rk,
-            lu_pattern: Default::default(),
             y: vec![],
             tol: vec![],
             duration,
@@ -292,7 +289,6 @@ impl Simulation {
                 &mut sources,
             );
             sys.nudge = &self.nudge;
-            sys.lu_pattern = std::mem::take(&mut self.lu_pattern);
             let r = self.rk.integrate(
                 &mut sys,
                 t0,
@@ -301,7 +297,6 @@ impl Simulation {
                 &self.tol,
                 &mut step_stats,
             );
-            self.lu_pattern = std::mem::take(&mut sys.lu_pattern);
             (r, sys.energy)
         };
         let integrated = integrated.map_err(|e| {
