@@ -259,5 +259,22 @@ fn a_run_outside_the_buoy_coverage_is_a_clear_error() {
     ];
     let cfg = scenario::read(SCENARIO, &over).unwrap();
     let msg = format!("{:#}", Simulation::new(cfg).err().unwrap());
-    assert!(msg.contains("cover") && msg.contains("buoys"), "{msg}");
+    // it names the dates the buoys cover and the dates the run needs
+    assert!(
+        msg.contains("do not cover the run: they cover 2024-01-01 00:00 UTC to 2024-06-30")
+            && msg.contains("the run needs 2025-01-01 00:00 UTC to 2025-01-05 00:00 UTC"),
+        "{msg}"
+    );
+    // so is a run that begins inside them and ends after them
+    let over = [
+        "time.start=2024-06-20".to_string(),
+        "time.end=2024-07-10".into(),
+    ];
+    let cfg = scenario::read(SCENARIO, &over).unwrap();
+    let msg = format!("{:#}", Simulation::new(cfg).err().unwrap());
+    assert!(
+        msg.contains("they cover 2024-01-01 00:00 UTC to 2024-06-30")
+            && msg.contains("needs 2024-06-20 00:00 UTC to 2024-07-10 00:00 UTC"),
+        "{msg}"
+    );
 }

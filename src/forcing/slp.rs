@@ -373,25 +373,42 @@ fn analysed_from_buoys(
         field.times.push(*s);
         field.data.extend(nodes?);
     }
+    let date = |s: f64| {
+        let t = start + chrono::TimeDelta::milliseconds((s * 1000.0).round() as i64);
+        t.format("%Y-%m-%d %H:%M UTC").to_string()
+    };
+    let needs = format!("the run needs {} to {}", date(0.0), date(duration_s));
     let first = field.times.first().copied();
     let last = field.times.last().copied();
-    match (first, last) {
-        (Some(f), Some(l)) if f <= 0.0 && l >= duration_s && field.times.len() >= 2 => {}
-        _ => bail!(
-            "the {what} cover {} of the run ({} to {} s after the start, with at least {} buoys per analysis); the run needs 0 to {duration_s} s",
-            if first.is_some() { "only part" } else { "none" },
-            first.unwrap_or(f64::NAN),
-            last.unwrap_or(f64::NAN),
+    let covered = matches!((first, last),
+        (Some(f), Some(l)) if f <= 0.0 && l >= duration_s && field.times.len() >= 2);
+    if !covered {
+        // what the records cover at all, to say which dates a run could have
+        let mut per_time = std::collections::BTreeMap::new();
+        for r in records.iter().filter(|r| value(r).is_some()) {
+            *per_time.entry(r.time).or_insert(0usize) += 1;
+        }
+        let mut usable = per_time
+            .iter()
+            .filter(|&(_, &k)| k >= a.min_buoys)
+            .map(|(t, _)| secs(*t));
+        let span = match (usable.next(), usable.next_back()) {
+            (Some(f), Some(l)) => format!("they cover {} to {}", date(f), date(l)),
+            (Some(f), None) => format!("they cover {} only", date(f)),
+            _ => "they cover no time".to_string(),
+        };
+        bail!(
+            "the {what} do not cover the run: {span} with at least {} buoys per analysis, and {needs} (set time.start and time.end inside their dates, or give forcing.buoys records that cover the run)",
             a.min_buoys
-        ),
+        )
     }
     for w in field.times.windows(2) {
         if w[1] - w[0] > a.max_gap_s {
             bail!(
-                "the analyses of the {what} have a gap of {:.1} h between {} s and {} s after the start (at most {:.1} h allowed)",
+                "the analyses of the {what} have a gap of {:.1} h, from {} to {} (at most {:.1} h allowed)",
                 (w[1] - w[0]) / 3600.0,
-                w[0],
-                w[1],
+                date(w[0]),
+                date(w[1]),
                 a.max_gap_s / 3600.0
             );
         }
