@@ -154,6 +154,10 @@ pub struct DropReport {
     pub files: Vec<(String, DropCounts)>,
     /// Sum over all files.
     pub total: DropCounts,
+    /// Files whose buoy was already read from another file, and merged into it in time.
+    pub merged_files: usize,
+    /// Fixes dropped in those merges as repeats (the same time and position in two files).
+    pub repeats: usize,
 }
 
 impl DropReport {
@@ -213,7 +217,15 @@ impl fmt::Display for DropReport {
             f,
             &format!("total ({} files)", self.files.len()),
             &self.total,
-        )
+        )?;
+        if self.merged_files > 0 {
+            writeln!(
+                f,
+                "({} files continue a buoy of another file, merged in time; {} repeated fixes dropped)",
+                self.merged_files, self.repeats
+            )?;
+        }
+        Ok(())
     }
 }
 
@@ -426,31 +438,96 @@ fn expand_inputs(inputs: &[PathBuf]) -> Result<Vec<PathBuf>> {
 }
 
 /// Reads every buoy file named by `inputs` (files, or directories whose `*.csv` files are read
-/// in name order), in parallel. The first malformed file (in input order) is the error; two
-/// files with the same buoy id are an error too.
+/// in name order), in parallel. The first malformed file (in input order) is the error. A buoy
+/// in several files (two periods of the same programme, or overlapping downloads) is merged in
+/// time: a fix at the same time and position as one already read is a repeat, dropped and
+/// counted (`DropReport::repeats`); two different positions at one time are an error that
+/// names both files and the time.
 pub fn read_buoys(inputs: &[PathBuf]) -> Result<(Vec<BuoyTrack>, DropReport)> {
     let files = expand_inputs(inputs)?;
     let results: Vec<Result<BuoyTrack>> = files.par_iter().map(|p| read_buoy_file(p)).collect();
-    let mut tracks = Vec::with_capacity(results.len());
+    let mut tracks: Vec<BuoyTrack> = Vec::with_capacity(results.len());
+    // per track, the file each fix came from (for a conflict's message)
+    let mut origins: Vec<Vec<usize>> = Vec::with_capacity(results.len());
     let mut report = DropReport::default();
-    let mut seen: HashMap<String, PathBuf> = HashMap::new();
-    for r in results {
+    let mut seen: HashMap<String, usize> = HashMap::new();
+    for (file, r) in results.into_iter().enumerate() {
         let track = r?;
-        if let Some(other) = seen.insert(track.id.clone(), track.source.clone()) {
-            bail!(
-                "buoy id {} appears in both {} and {}",
-                track.id,
-                other.display(),
-                track.source.display()
-            );
-        }
         let name = track
             .source
             .file_name()
             .map(|s| s.to_string_lossy().into_owned())
             .unwrap_or_else(|| track.source.display().to_string());
         report.push(name, track.counts);
-        tracks.push(track);
+        match seen.get(&track.id) {
+            Some(&k) => {
+                let repeats = merge_track(&mut tracks[k], &mut origins[k], track, file, &files)?;
+                report.repeats += repeats;
+                report.merged_files += 1;
+            }
+            None => {
+                seen.insert(track.id.clone(), tracks.len());
+                origins.push(vec![file; track.fixes.len()]);
+                tracks.push(track);
+            }
+        }
     }
     Ok((tracks, report))
+}
+
+/// Merges `b`, read from `files[file]`, into `a` (the same buoy, its fixes from the files
+/// `origin`) in time; the number of repeated fixes dropped.
+fn merge_track(
+    a: &mut BuoyTrack,
+    origin: &mut Vec<usize>,
+    b: BuoyTrack,
+    file: usize,
+    files: &[PathBuf],
+) -> Result<usize> {
+    let fa = std::mem::take(&mut a.fixes);
+    let oa = std::mem::take(origin);
+    let n = fa.len() + b.fixes.len();
+    let (mut fixes, mut from) = (Vec::with_capacity(n), Vec::with_capacity(n));
+    let mut repeats = 0;
+    let mut ia = fa.into_iter().zip(oa).peekable();
+    let mut ib = b.fixes.into_iter().peekable();
+    loop {
+        let take_a = match (ia.peek(), ib.peek()) {
+            (None, None) => break,
+            (Some(_), None) => true,
+            (None, Some(_)) => false,
+            (Some((x, o)), Some(y)) if x.time == y.time => {
+                if x.lat != y.lat || x.lon != y.lon {
+                    bail!(
+                        "buoy id {} has two positions at {} UTC: ({}°N, {}°E) in {} and ({}°N, {}°E) in {}",
+                        a.id,
+                        x.time.format("%Y-%m-%d %H:%M:%S"),
+                        x.lat,
+                        x.lon,
+                        files[*o].display(),
+                        y.lat,
+                        y.lon,
+                        files[file].display()
+                    );
+                }
+                repeats += 1;
+                ib.next();
+                true
+            }
+            (Some((x, _)), Some(y)) => x.time < y.time,
+        };
+        if take_a {
+            let (x, o) = ia.next().expect("peeked");
+            fixes.push(x);
+            from.push(o);
+        } else {
+            fixes.push(ib.next().expect("peeked"));
+            from.push(file);
+        }
+    }
+    a.fixes = fixes;
+    *origin = from;
+    a.counts.add(&b.counts);
+    a.counts.rows_kept -= repeats;
+    Ok(repeats)
 }

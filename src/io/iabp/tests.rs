@@ -238,12 +238,11 @@ fn read_buoys_from_directory_and_files() {
         table.contains("lat_out") && table.contains("total (3 files)"),
         "{table}"
     );
-    // the same buoy twice is an error
-    let msg = format!(
-        "{:#}",
-        read_buoys(&[dir.clone(), dir.join("a.csv")]).unwrap_err()
-    );
-    assert!(msg.contains("buoy id 1 appears in both"), "{msg}");
+    // the same file twice: the same buoy, every fix a repeat
+    let (twice, rep) = read_buoys(&[dir.clone(), dir.join("a.csv")]).unwrap();
+    assert_eq!(twice.len(), 2);
+    assert_eq!(twice[0].fixes, tracks[0].fixes);
+    assert_eq!((rep.merged_files, rep.repeats), (1, 1));
     // a malformed file in a directory is an error naming it, never skipped
     fs::copy(fixture("truncated.csv"), dir.join("c.csv")).unwrap();
     let msg = format!("{:#}", read_buoys(std::slice::from_ref(&dir)).unwrap_err());
@@ -526,6 +525,57 @@ fn real_iabp_2024_h1() {
     assert!(
         back.iter()
             .all(|r| r.time.format("%M:%S").to_string() == "00:00")
+    );
+    fs::remove_dir_all(&dir).unwrap();
+}
+
+/// One buoy over two files, January–February and February–March, overlapping by two rows:
+/// read together they are one track with every fix once, in time, the repeats counted; the
+/// same time at another position in the second file is an error naming both files and the time.
+#[test]
+fn a_buoy_in_two_files_is_merged_in_time() {
+    let dir = test_dir("iabp-merge");
+    let doys = ["10.0", "20.0", "35.0", "40.0", "50.0", "70.0"];
+    let rows: Vec<String> = doys
+        .iter()
+        .enumerate()
+        .map(|(k, d)| row("7", d, &format!("{}", 80.0 + 0.1 * k as f64), "10", "1000"))
+        .collect();
+    fs::write(dir.join("whole.csv"), format!("{H}\n{}\n", rows.join("\n"))).unwrap();
+    // the later period first, to show the merge is by time and not by file order
+    fs::write(
+        dir.join("b.csv"),
+        format!("{H}\n{}\n", rows[2..].join("\n")),
+    )
+    .unwrap();
+    fs::write(
+        dir.join("a.csv"),
+        format!("{H}\n{}\n", rows[..4].join("\n")),
+    )
+    .unwrap();
+    let (whole, _) = read_buoys(&[dir.join("whole.csv")]).unwrap();
+    let (merged, rep) = read_buoys(&[dir.join("b.csv"), dir.join("a.csv")]).unwrap();
+    assert_eq!(merged.len(), 1);
+    assert_eq!(merged[0].fixes, whole[0].fixes);
+    assert_eq!((rep.merged_files, rep.repeats), (1, 2));
+    assert_eq!(merged[0].counts.rows_kept, 6);
+    assert!(
+        rep.to_string().contains("2 repeated fixes dropped"),
+        "{rep}"
+    );
+    // a true conflict: day 35 at another latitude
+    let mut bad = rows[..4].to_vec();
+    bad[2] = row("7", "35.0", "81.5", "10", "1000");
+    fs::write(dir.join("a.csv"), format!("{H}\n{}\n", bad.join("\n"))).unwrap();
+    let msg = format!(
+        "{:#}",
+        read_buoys(&[dir.join("b.csv"), dir.join("a.csv")]).unwrap_err()
+    );
+    assert!(
+        msg.contains("buoy id 7 has two positions at 2024-02-04 00:00:00 UTC")
+            && msg.contains("b.csv")
+            && msg.contains("a.csv"),
+        "{msg}"
     );
     fs::remove_dir_all(&dir).unwrap();
 }
