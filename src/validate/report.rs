@@ -177,6 +177,38 @@ RMSD 0.072/0.071 m/s, R 0.775/0.767.\n",
             }
         }
     }
+    if !v.model.months.is_empty() {
+        let _ = writeln!(m, "\n## Months\n");
+        let _ = writeln!(
+            m,
+            "By the month of the buoy-days' mid-points. RMSD of the free drift and of the single \
+wind fit (fitted once over all months) on their own pairs of the month.\n"
+        );
+        let _ = writeln!(
+            m,
+            "| month | N | R | RMSD (m/s) | speed bias | angle bias (°) | free drift: speed bias | free drift: RMSD | wind fit: RMSD |\n|---|---|---|---|---|---|---|---|---|"
+        );
+        let month_of = |b: &str, name: &str| v.baselines.get(b).and_then(|x| x.months.get(name));
+        for (name, s) in &v.model.months {
+            let fd = month_of("free_drift", name);
+            let wf = month_of("wind_single_fit", name);
+            let _ = writeln!(
+                m,
+                "| {name} | {} | {:.3} | {:.3} | {:+.1} % | {:+.1} | {} | {} | {} |",
+                s.n,
+                s.r,
+                s.rmsd_ms,
+                100.0 * s.speed_bias_frac,
+                s.angle_bias_deg,
+                fd.map_or("–".into(), |f| format!(
+                    "{:+.1} %",
+                    100.0 * f.speed_bias_frac
+                )),
+                fd.map_or("–".into(), |f| format!("{:.3}", f.rmsd_ms)),
+                wf.map_or("–".into(), |f| format!("{:.3}", f.rmsd_ms)),
+            );
+        }
+    }
     let _ = writeln!(m, "\n## Buoy-days\n");
     let _ = writeln!(
         m,

@@ -27,9 +27,11 @@ pub struct Scored {
     pub all: Stats,
     /// Per season (only seasons with at least 3 pairs).
     pub seasons: BTreeMap<String, Stats>,
+    /// Per month of the mid-points, "YYYY-MM" (only months with at least 3 pairs).
+    pub months: BTreeMap<String, Stats>,
 }
 
-/// Score pairs overall and per season.
+/// Score pairs overall, per season and per month.
 pub fn score(pairs: &[Pair], opts: &Options) -> Option<Scored> {
     let all = stats::stats(pairs, opts.bin_m, opts.min_per_bin)?;
     let mut seasons = BTreeMap::new();
@@ -43,7 +45,23 @@ pub fn score(pairs: &[Pair], opts: &Options) -> Option<Scored> {
             seasons.insert(name.to_string(), s);
         }
     }
-    Some(Scored { all, seasons })
+    let mut by_month: BTreeMap<i32, Vec<Pair>> = BTreeMap::new();
+    for p in pairs {
+        by_month.entry(p.month).or_default().push(*p);
+    }
+    let months = by_month
+        .into_iter()
+        .filter_map(|(key, sub)| {
+            let s = stats::stats(&sub, opts.bin_m, opts.min_per_bin)?;
+            let name = format!("{:04}-{:02}", key.div_euclid(12), key.rem_euclid(12) + 1);
+            Some((name, s))
+        })
+        .collect();
+    Some(Scored {
+        all,
+        seasons,
+        months,
+    })
 }
 
 /// The model's pairs.

@@ -205,3 +205,30 @@ fn regression_the_interpolation_to_the_buoys_lost_most_of_its_kernel_at_25_km() 
     assert_eq!(opts.for_spacing(100e3), opts);
     assert_eq!(opts.for_spacing(300e3), opts);
 }
+
+/// Monthly scores: the pairs of each month of the mid-points, keyed "YYYY-MM" across a year
+/// end, their counts adding up to the whole; a month's speed bias is its own (the model twice
+/// the buoys' speed in December, equal in January); a month of fewer than 3 pairs is left out.
+#[test]
+fn months_are_scored_on_their_own_pairs() {
+    let pair = |month: i32, k: usize, gain: f64| {
+        let z = [0.1 + 0.01 * k as f64, -0.05 + 0.003 * (k % 4) as f64];
+        stats::Pair {
+            buoy: z,
+            model: [gain * z[0], gain * z[1]],
+            xy: [1e5 * k as f64, 0.0],
+            month,
+        }
+    };
+    let dec = 2024 * 12 + 11;
+    let mut pairs: Vec<stats::Pair> = (0..12).map(|k| pair(dec, k, 2.0)).collect();
+    pairs.extend((0..8).map(|k| pair(dec + 1, k, 1.0)));
+    pairs.extend((0..2).map(|k| pair(dec + 2, k, 1.0)));
+    let s = score(&pairs, &Options::default()).unwrap();
+    let keys: Vec<&str> = s.months.keys().map(|k| k.as_str()).collect();
+    assert_eq!(keys, ["2024-12", "2025-01"]);
+    assert_eq!((s.months["2024-12"].n, s.months["2025-01"].n), (12, 8));
+    assert!((s.months["2024-12"].speed_bias_frac - 1.0).abs() < 1e-12);
+    assert!(s.months["2025-01"].speed_bias_frac.abs() < 1e-12);
+    assert_eq!(s.all.n, 22);
+}
