@@ -5,10 +5,12 @@
 //! `assets/fonts/LICENSE-DejaVu.txt`), so no system font library is needed.
 //!
 //! * [`plot_domain`] draws the geography of a run (`sphice plot domain DIR`).
+//! * [`budget::plot_budget`] draws a run's cells, ice area, volume and thickness in time.
 //! * [`MapFrame`] is the shared map layer: a chart in km with equal aspect
 //!   ratio over a given extent, plus [`draw_geography`] for the coastline,
 //!   domain outline and open boundaries.
 
+pub mod budget;
 mod domain;
 pub mod inputs;
 pub mod maps;

@@ -1,5 +1,5 @@
 //! `sphice plot`: the pictures of a run directory (trajectories and their animation, origins,
-//! gridded fields, the domain) and their default file names.
+//! gridded fields, the budget, the domain) and their default file names.
 
 use std::path::{Path, PathBuf};
 
@@ -67,6 +67,18 @@ pub enum Plot {
         #[arg(long)]
         daily: bool,
         /// Output image (default DIR/field_VAR_TIME.png).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Write SVG instead of PNG.
+        #[arg(long)]
+        svg: bool,
+    },
+    /// The run's cells, ice area, volume and mean thickness against time, from its budget.csv
+    /// (the seasonal cycle of a long run).
+    Budget {
+        /// A run directory (with budget.csv).
+        dir: PathBuf,
+        /// Output image (default DIR/budget.png, or .svg with --svg).
         #[arg(long)]
         out: Option<PathBuf>,
         /// Write SVG instead of PNG.
@@ -147,6 +159,11 @@ pub fn plot(what: Plot) -> Result<()> {
             sphice::plot::maps::plot_field(&dir, &var, time.as_deref(), spacing, daily, &out, svg)?;
             eprintln!("[sphice] wrote {}", out.display());
             Ok(())
+        }
+        Plot::Budget { dir, out, svg } => {
+            let out = out.unwrap_or_else(|| image_in(&dir, "budget", svg));
+            sphice::plot::budget::plot_budget(&dir, &out, svg)
+                .map(|()| eprintln!("[sphice] wrote {}", out.display()))
         }
         Plot::Domain { dir, out, svg } => {
             let out = out.unwrap_or_else(|| image_in(&dir, "domain", svg));
