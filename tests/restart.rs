@@ -73,6 +73,9 @@ fn assert_a_restart_reproduces_the_straight_run(
     let ck_path = a.join(Checkpoint::file_name(half));
     let ck = Checkpoint::read(&ck_path).unwrap();
     assert_eq!(ck.t, half);
+    // the finished run also leaves its final state, to be continued from
+    let end = Checkpoint::read(&a.join(Checkpoint::file_name(2.0 * half))).unwrap();
+    assert_eq!(end.t, 2.0 * half);
     run_to_dir_with(
         RunFrom::Checkpoint(Box::new(ck)),
         &b,

@@ -26,8 +26,8 @@ pub enum RunFrom {
 /// Options of [`run_to_dir_with`].
 #[derive(Debug, Default, Clone)]
 pub struct RunOptions {
-    /// Write a checkpoint into the output directory every this many model seconds (the last
-    /// two are kept).
+    /// Write a checkpoint into the output directory every this many model seconds, and one of
+    /// the final state (the last two are kept).
     pub checkpoint_every_s: Option<f64>,
     /// When set (by a SIGINT/SIGTERM handler), the run finishes its full step, writes a
     /// checkpoint and valid outputs, and returns [`Interrupted`].
@@ -119,6 +119,12 @@ pub fn run_to_dir_with(
         let mut next_ck = every.map(|dt| next(sim.t, dt));
         sim.run_with(&mut all, &mut |sim| {
             if sim.finished() {
+                // the final state too, so a finished run can be continued or forecast from
+                if every.is_some() {
+                    let path = out.join(checkpoint::Checkpoint::file_name(sim.t));
+                    sim.checkpoint(cells_start, volume_start)?.write(&path)?;
+                    checkpoint::prune(out, 2)?;
+                }
                 return Ok(false);
             }
             if let (Some(dt), Some(due)) = (every, next_ck)
