@@ -121,6 +121,9 @@ pub struct RunSummary {
     pub wall_seconds: f64,
     /// Threads of the rayon pool.
     pub threads: usize,
+    /// The process's peak resident memory so far, MB (`VmHWM` of /proc/self/status; absent
+    /// where the system has no such file).
+    pub peak_memory_mb: Option<f64>,
     /// The crate version.
     pub sphice_version: String,
     /// The assimilation's counts, when the run assimilated buoys.
@@ -208,6 +211,7 @@ impl RunSummary {
             ice_volume_end_m3: sim.cells.volume(),
             wall_seconds: wall_s,
             threads: rayon::current_num_threads(),
+            peak_memory_mb: peak_memory_mb(),
             sphice_version: crate::VERSION.to_string(),
             assimilation: sim.assimilation.as_ref().map(|a| a.summary()),
         }
@@ -216,5 +220,34 @@ impl RunSummary {
     /// As JSON, keys in alphabetical order.
     pub fn to_json(&self) -> serde_json::Value {
         serde_json::to_value(self).expect("a run summary serialises")
+    }
+}
+
+/// The peak resident set of this process, MB, from the `VmHWM:` line of /proc/self/status
+/// (Linux), or `None`.
+fn peak_memory_mb() -> Option<f64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    parse_vm_hwm(&status)
+}
+
+/// The `VmHWM:` value of a /proc status text, kB, as MB.
+fn parse_vm_hwm(status: &str) -> Option<f64> {
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb / 1024.0)
+}
+
+#[cfg(test)]
+mod tests {
+    /// The peak memory is read from the `VmHWM:` line, in kB, and is absent without one.
+    #[test]
+    fn the_peak_memory_is_the_high_water_mark_in_mb() {
+        let status = "Name:\tsphice\nVmPeak:\t  900000 kB\nVmHWM:\t  524288 kB\nVmRSS:\t 1000 kB\n";
+        assert_eq!(super::parse_vm_hwm(status), Some(512.0));
+        assert_eq!(super::parse_vm_hwm("VmRSS:\t 1000 kB\n"), None);
+        // on Linux the running test has one
+        if std::path::Path::new("/proc/self/status").exists() {
+            assert!(super::peak_memory_mb().is_some_and(|m| m > 1.0));
+        }
     }
 }
