@@ -7,7 +7,7 @@ use anyhow::{Context, Result, bail};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use super::{FONT, Figure, draw_err, render_to_file};
+use super::{Figure, draw_err, render_to_file, series_panel, titled_panels};
 
 /// The columns of `budget.csv` the plot draws, per full step.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -103,11 +103,7 @@ struct BudgetFigure<'a> {
 
 impl Figure for BudgetFigure<'_> {
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()> {
-        root.fill(&WHITE).map_err(draw_err)?;
-        let (head, body) = root.split_vertically(40);
-        head.draw_text(&self.title, &(FONT, 22).into_font().color(&BLACK), (15, 10))
-            .map_err(draw_err)?;
-        let panels = body.split_evenly((4, 1));
+        let panels = titled_panels(root, &self.title, 4)?;
         let s = self.s;
         let series: [(&str, Vec<f64>); 4] = [
             ("cells", s.cells.clone()),
@@ -128,24 +124,14 @@ impl Figure for BudgetFigure<'_> {
                 .iter()
                 .fold((0.0f64, f64::MIN), |(a, b), v| (a.min(*v), b.max(*v)));
             let hi = if hi > lo { hi } else { lo + 1.0 };
-            let mut chart = ChartBuilder::on(panel)
-                .margin(8)
-                .x_label_area_size(if k == 3 { 35 } else { 20 })
-                .y_label_area_size(70)
-                .build_cartesian_2d(x0..x1, lo..(hi + 0.05 * (hi - lo)))
-                .map_err(draw_err)?;
-            let mut mesh = chart.configure_mesh();
-            mesh.y_desc(*name)
-                .label_style((FONT, 13))
-                .axis_desc_style((FONT, 14))
-                .y_labels(5);
-            if k == 3 {
-                mesh.x_desc(format!(
-                    "model day (day {} is {} UTC)",
-                    s.day[0], s.first_time
-                ));
-            }
-            mesh.draw().map_err(draw_err)?;
+            let x_desc = format!("model day (day {} is {} UTC)", s.day[0], s.first_time);
+            let mut chart = series_panel(
+                panel,
+                x0..x1,
+                lo..(hi + 0.05 * (hi - lo)),
+                name,
+                (k == 3).then_some(x_desc.as_str()),
+            )?;
             chart
                 .draw_series(LineSeries::new(
                     s.day.iter().copied().zip(vals.iter().copied()),

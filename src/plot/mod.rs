@@ -308,6 +308,47 @@ pub trait Figure {
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()>;
 }
 
+/// A figure of `n` stacked panels under a title: `root` filled white, the title drawn, the
+/// panel areas returned top to bottom.
+pub fn titled_panels<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    title: &str,
+    n: usize,
+) -> Result<Vec<DrawingArea<DB, Shift>>> {
+    root.fill(&WHITE).map_err(draw_err)?;
+    let (head, body) = root.split_vertically(40);
+    head.draw_text(title, &(FONT, 22).into_font().color(&BLACK), (15, 10))
+        .map_err(draw_err)?;
+    Ok(body.split_evenly((n, 1)))
+}
+
+/// A time-series panel on `area` over `x` × `y` with its mesh drawn: the y axis described by
+/// `y_desc`, the x axis by `x_desc` (the bottom panel's; `None` leaves it bare).
+pub fn series_panel<'a, DB: DrawingBackend>(
+    area: &'a DrawingArea<DB, Shift>,
+    x: Range<f64>,
+    y: Range<f64>,
+    y_desc: &str,
+    x_desc: Option<&str>,
+) -> Result<ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>> {
+    let mut chart = ChartBuilder::on(area)
+        .margin(8)
+        .x_label_area_size(if x_desc.is_some() { 35 } else { 20 })
+        .y_label_area_size(70)
+        .build_cartesian_2d(x, y)
+        .map_err(draw_err)?;
+    let mut mesh = chart.configure_mesh();
+    mesh.y_desc(y_desc)
+        .label_style((FONT, 13))
+        .axis_desc_style((FONT, 14))
+        .y_labels(5);
+    if let Some(d) = x_desc {
+        mesh.x_desc(d);
+    }
+    mesh.draw().map_err(draw_err)?;
+    Ok(chart)
+}
+
 /// Renders `figure` as a PNG (or SVG with `svg`) of `size` pixels and writes
 /// it to `out` atomically (temporary sibling, then rename).
 pub fn render_to_file(out: &Path, size: (u32, u32), svg: bool, figure: &impl Figure) -> Result<()> {

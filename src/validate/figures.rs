@@ -6,7 +6,9 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use super::{DailyRow, Matched};
-use crate::plot::{FONT, Figure, Geography, MapFrame, draw_err, draw_geography, km};
+use crate::plot::{
+    FONT, Figure, Geography, MapFrame, draw_err, draw_geography, km, series_panel, titled_panels,
+};
 
 /// Scatter of daily model speed against buoy speed with the 1:1 line.
 pub struct SpeedScatter<'a> {
@@ -98,11 +100,7 @@ pub struct DailySeries<'a> {
 
 impl Figure for DailySeries<'_> {
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()> {
-        root.fill(&WHITE).map_err(draw_err)?;
-        let (head, body) = root.split_vertically(40);
-        head.draw_text(&self.title, &(FONT, 22).into_font().color(&BLACK), (15, 10))
-            .map_err(draw_err)?;
-        let panels = body.split_evenly((4, 1));
+        let panels = titled_panels(root, &self.title, 4)?;
         let day: Vec<f64> = self.rows.iter().map(|r| r.day_of_run).collect();
         let series: [(&str, Vec<Option<f64>>); 4] = [
             (
@@ -132,21 +130,13 @@ impl Figure for DailySeries<'_> {
                 lo = lo.min(0.0);
             }
             let pad = 0.05 * (hi - lo).max(1e-6);
-            let mut chart = ChartBuilder::on(area)
-                .margin(8)
-                .x_label_area_size(if k == 3 { 35 } else { 20 })
-                .y_label_area_size(70)
-                .build_cartesian_2d(0.0..x1, (lo - pad)..(hi + pad))
-                .map_err(draw_err)?;
-            let mut mesh = chart.configure_mesh();
-            mesh.y_desc(*name)
-                .label_style((FONT, 13))
-                .axis_desc_style((FONT, 14))
-                .y_labels(5);
-            if k == 3 {
-                mesh.x_desc("days since the run start");
-            }
-            mesh.draw().map_err(draw_err)?;
+            let mut chart = series_panel(
+                area,
+                0.0..x1,
+                (lo - pad)..(hi + pad),
+                name,
+                (k == 3).then_some("days since the run start"),
+            )?;
             if k == 1 {
                 chart
                     .draw_series(LineSeries::new([(0.0, 0.0), (x1, 0.0)], BLACK))
