@@ -1,4 +1,4 @@
-//! The fixed performance case of `sphice bench` (issue 9): a 30-day run of the standard Arctic
+//! The fixed performance case of `sphice bench`: a 30-day run of the standard Arctic
 //! case timed end to end, the cost of one right-hand-side evaluation per cell on its initial
 //! state, and the same per-cell cost on synthetic box lattices of about 650 to 40 000 cells.
 //! `cargo bench` (benches/engine.rs) times the parts one by one.

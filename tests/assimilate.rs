@@ -1,4 +1,4 @@
-//! Assimilation (issue 11) on a synthetic twin: the truth is a free-drift run in the Hunke
+//! Assimilation on a synthetic twin: the truth is a free-drift run in the Hunke
 //! (2001) box under its wind; the model has the same ice under a perturbed wind stress (the
 //! drag coefficient × 0.6 and the stress turned 30° to the left, as a weaker wind from another
 //! direction would give); the "buoys" are every fourth cell of the truth, sampled at

@@ -1,11 +1,11 @@
-//! Fuzzed inputs (issue 10): mutated buoy files, configurations, NetCDF files, GeoJSON and
+//! Fuzzed inputs: mutated buoy files, configurations, NetCDF files, GeoJSON and
 //! shapefile coastlines, growth tables, plane grids and checkpoints must give an `Ok` or an
 //! error, never a panic or a hang. A deterministic mutator (byte flips, insertions, deletions,
 //! duplications, truncations and "interesting" tokens such as -999, nan, 1e309, huge integers)
 //! works on the committed fixtures.
 //!
 //! `cargo test --release --test fuzz` runs 200 cases per target; `SPHICE_FUZZ_CASES=N` runs N
-//! (the closing note of issue 10 reports a longer run). A failing case prints its target and
+//! (docs/measurements.md reports a longer run). A failing case prints its target and
 //! seed, so it can be replayed and checked in below as a regression test.
 
 mod common;

@@ -1,4 +1,4 @@
-//! Reliability (issue 10): a restarted run reproduces the straight run bit for bit; SIGINT
+//! Reliability: a restarted run reproduces the straight run bit for bit; SIGINT
 //! saves a checkpoint and the resumed run ends where the straight one does; the watchdog names
 //! the runaway cell and its force.
 

@@ -1,4 +1,4 @@
-//! `sphice sweep` (issue 8): four variants of 10 Arctic days run in parallel and land as four
+//! `sphice sweep`: four variants of 10 Arctic days run in parallel and land as four
 //! CSV rows; the drag coefficient moves the speed bias the way it must; a bad variant fails
 //! alone; a second invocation finds everything done and runs nothing.
 

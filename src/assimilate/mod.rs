@@ -1,4 +1,4 @@
-//! Assimilation of buoy drift (issue 11; Lindsay & Stern 2004 §4b): the buoys' fixes as
+//! Assimilation of buoy drift (Lindsay & Stern 2004 §4b): the buoys' fixes as
 //! observations in model time, the split of the buoys by id into assimilated and withheld sets,
 //! and the per-cell nudges the momentum and position equations take during a full step.
 //!

@@ -5,7 +5,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::base::check::{nonneg, positive};
 
-/// What the assimilation of buoy drift (issue 11, [`crate::assimilate`]) does.
+/// What the assimilation of buoy drift ([`crate::assimilate`]) does.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum AssimilateMode {
@@ -19,7 +19,7 @@ pub enum AssimilateMode {
     Position,
 }
 
-/// Assimilation of buoy drift (issue 11): the observations, their weights, the relaxation and
+/// Assimilation of buoy drift: the observations, their weights, the relaxation and
 /// the split of the buoys into assimilated and withheld sets.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]

@@ -1,4 +1,4 @@
-//! Input limits (issue 10): every reader checks a file's size before it reads it into memory,
+//! Input limits: every reader checks a file's size before it reads it into memory,
 //! and a NetCDF variable's value count before it reads the variable, so a hostile or broken
 //! file gives an error naming the limit instead of exhausting memory.
 

@@ -2,7 +2,7 @@
 
 use serde::{Deserialize, Serialize};
 
-/// The watchdog (issue 10): after every full step the run stops, with a diagnostic of the
+/// The watchdog: after every full step the run stops, with a diagnostic of the
 /// culprit cell and a `crash-state.nc`, on a non-finite value, a cell faster than
 /// `max_speed_ms`, or an accepted sub-step shorter than `min_substep_s`.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]

@@ -514,7 +514,7 @@ impl Dynamics {
     /// r = |r − q|, R_eff = r − d and n̂ = ((r − q)(1 − d/r)/r + n d/r), normalised. At d = 0
     /// this is the ordinary force; directly behind q it is full strength along n. (The earlier
     /// rule switched to full strength where the 1:110m land mask began: a jump that pinned a cell
-    /// near the end of a clipped coastline at 79°N 105°W to 5-s sub-steps; issue 5.)
+    /// near the end of a clipped coastline at 79°N 105°W to 5-s sub-steps.)
     pub fn coast_force(&self, x: f64, y: f64) -> [f64; 2] {
         let p = &self.params;
         let Some((k, r2)) = self.coast_index.nearest(x, y) else {
@@ -1431,7 +1431,7 @@ mod tests {
         assert!((f[1] - 0.1 * 100.0).abs() < 1e-9, "R_min clamp: {f:?}");
     }
 
-    /// The regression of the FNOC run's 5-s sub-steps (issue 5): beside the clipped end of the
+    /// The regression of the FNOC run's 5-s sub-steps: beside the clipped end of the
     /// Ringnes Islands coastline (79.08°N 105.45°W) the polyline force jumped from about 1 to
     /// 10 N/m² where the 1:110m land mask began, and pinned a cell there. Now the force is
     /// continuous: along lines through that spot in x and y, 20-m steps change it by less than
@@ -1502,7 +1502,7 @@ mod tests {
         assert!(worst < 1e-12, "{worst:e}");
     }
 
-    /// The regression of the first Jan–Jun position-mode runs (issue 11): the assimilation's
+    /// The regression of the first Jan–Jun position-mode runs: the assimilation's
     /// drift moved cells without their areas following, so near Fram Strait a cell's area grew
     /// to 150 000 km² (the unassimilated run's largest is 22 600) and the watchdog stopped the
     /// run at 2.3 m/s. A cell moved by a drift correction must change its area, h and A exactly
@@ -1725,7 +1725,7 @@ kind = "zero"
         assert!(with_stress > b1.len() / 2, "{with_stress} of {}", b1.len());
     }
 
-    /// Regression (issue 9: the 25-km runs' step-setting cells, which circle at 0.5–0.7 m/s by
+    /// Regression (the 25-km runs' step-setting cells, which circle at 0.5–0.7 m/s by
     /// the coasts). The viscous-plastic stress dissipates (σ : ε̇ ≥ 0), so ice at rest must
     /// resist a cell that moves through it: negative stress power. With the strain rates at the
     /// stress points referred to the parent cell's own velocity, the cell's velocity enters

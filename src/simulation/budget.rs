@@ -169,7 +169,7 @@ pub struct Export {
     pub volume_m3: f64,
 }
 
-/// The per-full-step budget table `budget.csv` (issue 5): one row per full step with the ice
+/// The per-full-step budget table `budget.csv`: one row per full step with the ice
 /// area, volume and mean thickness (volume / cell area) at its end, the cells created, merged
 /// and removed as ice-free in it, the ice area and volume exported through each open boundary
 /// in it, and every term of its volume change. `closure` is ΔV minus the sum of the terms,

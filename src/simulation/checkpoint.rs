@@ -1,4 +1,4 @@
-//! Restart files (issue 10): the complete model state after a full step — the resolved
+//! Restart files: the complete model state after a full step — the resolved
 //! configuration, time, cells with their origins, the neighbour lists and when they were built,
 //! the integrator's step size and controller memory (whatever the integrator), the step
 //! statistics and the per-step records, and every budget and lifecycle accumulator — so that a

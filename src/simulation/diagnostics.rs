@@ -87,7 +87,7 @@ impl Simulation {
         )
     }
 
-    /// The watchdog (issue 10): after a full step, fail with a [`Simulation::cell_report`] of
+    /// The watchdog: after a full step, fail with a [`Simulation::cell_report`] of
     /// the culprit on a non-finite value, a cell faster than `watchdog.max_speed_ms`, or an
     /// accepted sub-step in the step shorter than `watchdog.min_substep_s`.
     pub fn watchdog(&self) -> Result<()> {

@@ -23,7 +23,7 @@ fn regression_the_rhs_of_a_new_simulation_had_no_neighbour_sums() {
     assert!(b.chunks(4).any(|d| d[2] != 0.0 || d[3] != 0.0));
 }
 
-/// A 25-km Arctic run (issue 9) failed inside a full step with a cell's area at infinity,
+/// A 25-km Arctic run failed inside a full step with a cell's area at infinity,
 /// and its crash state could not be written: the accepted sub-steps had already advanced
 /// h, A and area in place. A failed full step now leaves the cells as they were at its
 /// start.
@@ -278,7 +278,7 @@ fn yearly_ranges_and_export_per_year() {
 
 /// The volume budget closes: every full step's change of Σ a·h is its counted terms
 /// (sources, clip, export, melt, creation) to 1e-9, and the totals add up over the run.
-/// The finding of the ten-year FNOC run (issue 5): Shepard smoothing of h moves volume when
+/// The finding of the ten-year FNOC run: Shepard smoothing of h moves volume when
 /// cell area and thickness are correlated, because its weighted mean leans toward the large
 /// cells' values. On a lattice whose areas grow as the thickness falls it takes 4 % of
 /// the volume in one smoothing; the conserving rule keeps Σ a h and

@@ -1,4 +1,4 @@
-//! Parameter sweeps (issue 8; the paper's Tables 2 and 3, docs/model.md §11): a sweep file names a base
+//! Parameter sweeps (the paper's Tables 2 and 3, docs/model.md §11): a sweep file names a base
 //! scenario, the parameters to vary and the buoys to score against; every variant runs (in
 //! parallel across the cores), is validated, and lands as a row of `sweep.csv` and a line of
 //! the `sweep.md` tables, beside the paper's published values when the file gives them.

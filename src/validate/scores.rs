@@ -185,7 +185,7 @@ pub struct Validation {
     pub scored_buoys: ScoredBuoys,
 }
 
-/// Which buoys a validation scored (issue 11): every buoy, or only the buoys the split of an
+/// Which buoys a validation scored: every buoy, or only the buoys the split of an
 /// assimilated run (or of `sphice validate --withhold`) withheld, so that no run scores itself
 /// on what it assimilated.
 #[derive(Debug, Clone, Default, PartialEq, Serialize)]

@@ -184,7 +184,7 @@ fn interpolation_of_a_uniform_lattice_flow_has_unit_gain() {
     assert!(interpolate(&day, [1200e3, 0.0], &k, 20).is_none());
 }
 
-/// The 25-km Arctic run (issue 9) scored a −56 % speed bias: its 20 nearest cells covered
+/// The 25-km Arctic run scored a −56 % speed bias: its 20 nearest cells covered
 /// a third of the 100-km kernel. With the count scaled to the spacing the gain is the
 /// 100-km lattice's again.
 #[test]
