@@ -117,12 +117,17 @@ pub fn run_to_dir_with(
         let every = opts.checkpoint_every_s;
         let next = |t: f64, dt: f64| ((t / dt + 1e-9).floor() + 1.0) * dt;
         let mut next_ck = every.map(|dt| next(sim.t, dt));
+        // a checkpoint of the present state, its path
+        let save = |sim: &Simulation| -> Result<std::path::PathBuf> {
+            let path = out.join(checkpoint::Checkpoint::file_name(sim.t));
+            sim.checkpoint(cells_start, volume_start)?.write(&path)?;
+            Ok(path)
+        };
         sim.run_with(&mut all, &mut |sim| {
             if sim.finished() {
                 // the final state too, so a finished run can be continued or forecast from
                 if every.is_some() {
-                    let path = out.join(checkpoint::Checkpoint::file_name(sim.t));
-                    sim.checkpoint(cells_start, volume_start)?.write(&path)?;
+                    save(sim)?;
                     checkpoint::prune(out, 2)?;
                 }
                 return Ok(false);
@@ -130,8 +135,7 @@ pub fn run_to_dir_with(
             if let (Some(dt), Some(due)) = (every, next_ck)
                 && sim.t >= due - 1e-6
             {
-                let path = out.join(checkpoint::Checkpoint::file_name(sim.t));
-                sim.checkpoint(cells_start, volume_start)?.write(&path)?;
+                save(sim)?;
                 checkpoint::prune(out, 2)?;
                 next_ck = Some(next(sim.t, dt));
             }
@@ -140,9 +144,7 @@ pub fn run_to_dir_with(
                 .as_ref()
                 .is_some_and(|s| s.load(std::sync::atomic::Ordering::SeqCst));
             if stop {
-                let path = out.join(checkpoint::Checkpoint::file_name(sim.t));
-                sim.checkpoint(cells_start, volume_start)?.write(&path)?;
-                interrupted = Some(path);
+                interrupted = Some(save(sim)?);
             }
             Ok(stop)
         })

@@ -411,46 +411,7 @@ impl ConsistentOperator {
         c: f64,
         mobile: usize,
     ) -> (Vec<[f64; 2]>, f64) {
-        self.check_len(eta.len());
-        let grad = self.velocity_gradients(u, v);
-        // per particle: the direct force Σ_j 2 κ e_ij, S_i = −Σ_j κ e_ij ⊗ r_ij and Φ_i
-        let per: Vec<([f64; 2], [f64; 4], f64)> = (0..self.len())
-            .into_par_iter()
-            .with_min_len(super::PAR_MIN_LEN)
-            .map(|i| {
-                let (mut f, mut sm, mut phi) = ([0.0; 2], [0.0; 4], 0.0);
-                if i >= mobile {
-                    return (f, sm, phi);
-                }
-                for p in self.start[i]..self.start[i + 1] {
-                    let Some((j, e, r, g)) = self.pair_error(&grad, u, v, i, p, mobile) else {
-                        continue;
-                    };
-                    let k = self.kappa(eta, c, i, j, g);
-                    f[0] += 2.0 * k * e[0];
-                    f[1] += 2.0 * k * e[1];
-                    sm[0] -= k * e[0] * r[0];
-                    sm[1] -= k * e[0] * r[1];
-                    sm[2] -= k * e[1] * r[0];
-                    sm[3] -= k * e[1] * r[1];
-                    phi += 0.5 * k * (e[0] * e[0] + e[1] * e[1]);
-                }
-                (f, sm, phi)
-            })
-            .collect();
-        let stress: Vec<[f64; 4]> = per
-            .iter()
-            .zip(&self.vol)
-            .map(|((_, s, _), &vi)| s.map(|x| x / vi))
-            .collect();
-        let chain = self.forces_general(&stress);
-        let phi = per.iter().map(|p| p.2).sum();
-        let f = per
-            .iter()
-            .zip(chain)
-            .map(|((d, _, _), c)| [d[0] + c[0], d[1] + c[1]])
-            .collect();
-        (f, phi)
+        self.hourglass_with(&self.hourglass_pairs_at(eta, c, mobile), u, v)
     }
 
     /// The hourglass control's pairs at fixed viscosities `eta` and coefficient `c`
@@ -483,15 +444,21 @@ impl ConsistentOperator {
     /// The forces of [`ConsistentOperator::hourglass`] with the pairs `hp` (of the same
     /// viscosities, coefficient and `mobile`), to the bit.
     pub fn hourglass_forces_at(&self, hp: &HourglassPairs, u: &[f64], v: &[f64]) -> Vec<[f64; 2]> {
+        self.hourglass_with(hp, u, v).0
+    }
+
+    /// The hourglass control's forces and dissipation Φ with the pairs `hp`.
+    fn hourglass_with(&self, hp: &HourglassPairs, u: &[f64], v: &[f64]) -> (Vec<[f64; 2]>, f64) {
         let grad = self.velocity_gradients(u, v);
         let mobile = hp.start.len() - 1;
-        let per: Vec<([f64; 2], [f64; 4])> = (0..self.len())
+        // per particle: the direct force Σ_j 2 κ e_ij, S_i = −Σ_j κ e_ij ⊗ r_ij and Φ_i
+        let per: Vec<([f64; 2], [f64; 4], f64)> = (0..self.len())
             .into_par_iter()
             .with_min_len(super::PAR_MIN_LEN)
             .map(|i| {
-                let (mut f, mut sm) = ([0.0; 2], [0.0; 4]);
+                let (mut f, mut sm, mut phi) = ([0.0; 2], [0.0; 4], 0.0);
                 if i >= mobile {
-                    return (f, sm);
+                    return (f, sm, phi);
                 }
                 let gi = grad[i];
                 for &(j, [r0, r1, k]) in &hp.pairs[hp.start[i]..hp.start[i + 1]] {
@@ -507,20 +474,24 @@ impl ConsistentOperator {
                     sm[1] -= k * e[0] * r1;
                     sm[2] -= k * e[1] * r0;
                     sm[3] -= k * e[1] * r1;
+                    phi += 0.5 * k * (e[0] * e[0] + e[1] * e[1]);
                 }
-                (f, sm)
+                (f, sm, phi)
             })
             .collect();
         let stress: Vec<[f64; 4]> = per
             .iter()
             .zip(&self.vol)
-            .map(|((_, s), &vi)| s.map(|x| x / vi))
+            .map(|((_, s, _), &vi)| s.map(|x| x / vi))
             .collect();
         let chain = self.forces_general(&stress);
-        per.iter()
+        let phi = per.iter().map(|p| p.2).sum();
+        let f = per
+            .iter()
             .zip(chain)
-            .map(|((d, _), c)| [d[0] + c[0], d[1] + c[1]])
-            .collect()
+            .map(|((d, _, _), c)| [d[0] + c[0], d[1] + c[1]])
+            .collect();
+        (f, phi)
     }
 
     /// The hourglass error of pair `p` (i, j) of the first `mobile` particles, with the
