@@ -209,6 +209,11 @@ fn sigint_saves_a_checkpoint_and_the_resumed_run_ends_in_the_same_state() {
         String::from_utf8_lossy(&resumed.stderr)
     );
     assert_eq!(json(&b.join("run.json"))["status"], "complete");
+    // the resumed run kept the daily restart files of the run it continued, the final one too
+    for d in [11.0, 12.0] {
+        let ck = b.join(Checkpoint::file_name(d * 86_400.0));
+        assert!(ck.exists(), "{}", ck.display());
+    }
     let mut cfg = scenario::read("arctic-2024", &[]).unwrap();
     cfg.set_days(12.0).unwrap();
     run_to_dir(cfg, &a, "test", &mut []).unwrap();

@@ -22,7 +22,7 @@ use crate::integrate::{ControllerState, StepStats};
 use crate::sph::NeighbourLists;
 
 const MAGIC: &[u8; 8] = b"SPHICECK";
-const FORMAT_VERSION: u32 = 3;
+const FORMAT_VERSION: u32 = 4;
 /// Largest restart file read, bytes (a 10-year, 2 000-cell state is a few tens of MB).
 pub const MAX_CHECKPOINT_BYTES: u64 = 2 << 30;
 
@@ -53,6 +53,9 @@ pub struct Checkpoint {
     created: Export,
     /// The assimilation's ties and counts (version 2).
     assimilation: Option<(Vec<Tie>, AssimilationStats)>,
+    /// The cadence the run was writing checkpoints at, model seconds (version 4): a restart
+    /// keeps it unless told otherwise.
+    pub checkpoint_every_s: Option<f64>,
 }
 
 impl Simulation {
@@ -80,6 +83,7 @@ impl Simulation {
                 .assimilation
                 .as_ref()
                 .map(|a| (a.ties.clone(), a.stats.clone())),
+            checkpoint_every_s: None,
         })
     }
 

@@ -120,7 +120,9 @@ pub fn run_to_dir_with(
         // a checkpoint of the present state, its path
         let save = |sim: &Simulation| -> Result<std::path::PathBuf> {
             let path = out.join(checkpoint::Checkpoint::file_name(sim.t));
-            sim.checkpoint(cells_start, volume_start)?.write(&path)?;
+            let mut ck = sim.checkpoint(cells_start, volume_start)?;
+            ck.checkpoint_every_s = every;
+            ck.write(&path)?;
             Ok(path)
         };
         sim.run_with(&mut all, &mut |sim| {

@@ -29,7 +29,7 @@ pub struct RunArgs {
     #[arg(long)]
     days: Option<f64>,
     /// Write a restart file every this much model time (e.g. 30d, 12h); the last two are
-    /// kept in the output directory.
+    /// kept in the output directory. A restart keeps the cadence of the run it continues.
     #[arg(long, value_name = "DURATION")]
     checkpoint_every: Option<String>,
     /// Continue a run from a restart file (checkpoint-d*.bin); the output directory
@@ -52,7 +52,7 @@ pub struct RunArgs {
 impl RunArgs {
     /// `sphice run`: from a restart file, or the scenario with its overrides.
     pub fn execute(self) -> Result<()> {
-        let opts = RunOptions {
+        let mut opts = RunOptions {
             checkpoint_every_s: self
                 .checkpoint_every
                 .as_deref()
@@ -64,6 +64,16 @@ impl RunArgs {
         match self.restart {
             Some(file) => {
                 let ck = Checkpoint::read(&file)?;
+                // the run's own cadence, unless told otherwise
+                if opts.checkpoint_every_s.is_none() {
+                    opts.checkpoint_every_s = ck.checkpoint_every_s;
+                }
+                if let Some(dt) = opts.checkpoint_every_s {
+                    eprintln!(
+                        "[sphice] restart files every {:.2} model days (--checkpoint-every)",
+                        dt / DAY_S
+                    );
+                }
                 let out = self
                     .out
                     .unwrap_or_else(|| file.parent().map_or(PathBuf::from("."), Path::to_path_buf));
