@@ -576,3 +576,89 @@ fn initial_compactness_from_a_lat_lon_field() {
         );
     }
 }
+
+/// A NetCDF-3 file with one (time, lat, lon) variable `var` in `units`, filled by `f(lat)`,
+/// two records six hours apart from 25 March 2026.
+fn write_scalar(path: &Path, var: &str, units: &str, f: impl Fn(f64) -> f64) {
+    let lat: Vec<f64> = (0..21).map(|j| 70.0 + j as f64).collect();
+    let lon: Vec<f64> = (0..72).map(|i| -180.0 + 5.0 * i as f64).collect();
+    let times_h = [0.0, 6.0];
+    let mut ds = DataSet::new();
+    ds.set_unlimited_dim("time", times_h.len()).unwrap();
+    ds.add_fixed_dim("lat", lat.len()).unwrap();
+    ds.add_fixed_dim("lon", lon.len()).unwrap();
+    ds.add_var_f64("time", &["time"]).unwrap();
+    ds.add_var_attr_string("time", "units", "hours since 2026-03-25 00:00:00")
+        .unwrap();
+    ds.add_var_f64("lat", &["lat"]).unwrap();
+    ds.add_var_attr_string("lat", "units", "degrees_north")
+        .unwrap();
+    ds.add_var_f64("lon", &["lon"]).unwrap();
+    ds.add_var_attr_string("lon", "units", "degrees_east")
+        .unwrap();
+    ds.add_var_f64(var, &["time", "lat", "lon"]).unwrap();
+    ds.add_var_attr_string(var, "units", units).unwrap();
+    let mut vals = vec![];
+    for _ in times_h {
+        for &la in &lat {
+            for _ in &lon {
+                vals.push(f(la));
+            }
+        }
+    }
+    let mut w = FileWriter::open(path).unwrap();
+    w.set_def(&ds, Version::Classic, 0).unwrap();
+    w.write_var_f64("time", &times_h).unwrap();
+    w.write_var_f64("lat", &lat).unwrap();
+    w.write_var_f64("lon", &lon).unwrap();
+    w.write_var_f64(var, &vals).unwrap();
+    w.close().unwrap();
+}
+
+/// `thermo.air_temperature = { kind = "netcdf" }`: a 2-m temperature in K or °C reaches the
+/// growth law in °C where the cells are; other units are an error naming the variable.
+#[test]
+fn the_air_temperature_comes_from_a_netcdf_field_in_kelvin_or_celsius() {
+    // −40 °C at 70°N warming by 1 K per degree of latitude: −20 °C at the pole
+    let t_c = |lat: f64| -40.0 + (lat - 70.0);
+    let k = temp_path("t2m_kelvin.nc");
+    write_scalar(&k, "t2m", "K", |la| t_c(la) + 273.15);
+    let c = temp_path("t2m_celsius.nc");
+    write_scalar(&c, "tas", "degC", t_c);
+    let field = |source: &str| {
+        let mut cfg = polar_config("kind = \"zero\"", "2026-03-25", "2026-03-25T06:00:00")?;
+        cfg.thermo.air_temperature = toml::from_str(source)?;
+        forcing::air_temperature(&cfg.forcing_setting(), &cfg.thermo.air_temperature)
+    };
+    let fk = field(&format!("kind = \"netcdf\"\nfile = \"{}\"", k.display())).unwrap();
+    let fc = field(&format!(
+        "kind = \"netcdf\"\nfile = \"{}\"\nvar = \"tas\"",
+        c.display()
+    ))
+    .unwrap();
+    let proj = Projection::polar_stereographic(sphice::geo::projection::Ellipsoid::WGS84);
+    for &(x, y) in &[(0.0, 0.0), (900e3, 0.0), (-400e3, 700e3), (300e3, -850e3)] {
+        let (lat, _) = proj.to_latlon(x, y);
+        let want = t_c(lat);
+        for (f, what) in [(&fk, "K"), (&fc, "°C")] {
+            let got = f.at(3600.0, x, y);
+            // linear in latitude, bilinear on the 50-km plane grid: within a few hundredths
+            assert!(
+                (got[0] - want).abs() < 0.03 && got[1] == 0.0,
+                "{what} at ({x}, {y}), {lat:.2}°N: {got:?} against {want}"
+            );
+        }
+    }
+    let bad = temp_path("t2m_hpa.nc");
+    write_scalar(&bad, "t2m", "hPa", |_| 1000.0);
+    let e = format!(
+        "{:#}",
+        field(&format!("kind = \"netcdf\"\nfile = \"{}\"", bad.display()))
+            .err()
+            .expect("hPa is not a temperature")
+    );
+    assert!(
+        e.contains("`t2m`") && e.contains("units `hPa`") && e.contains("K, degC"),
+        "{e}"
+    );
+}

@@ -33,6 +33,11 @@ pub enum LatLonQuantity {
         /// The pressure variable.
         var: String,
     },
+    /// An air temperature, °C, as the field's first component (the second is 0).
+    Temperature {
+        /// The temperature variable.
+        var: String,
+    },
 }
 
 /// The plane grid of a lat/lon forcing: the domain's bounding box plus two spacings.
@@ -134,7 +139,7 @@ pub fn from_netcdf(
     let proj = run.projection;
     let primary = match q {
         LatLonQuantity::Vector { u_var, .. } => u_var,
-        LatLonQuantity::Slp { var } => var,
+        LatLonQuantity::Slp { var } | LatLonQuantity::Temperature { var } => var,
     };
     let file = LatLonFile::open(std::path::Path::new(path), primary, names)?;
     let grid = forcing_grid(run, spacing);
@@ -176,6 +181,10 @@ pub fn from_netcdf(
             LatLonQuantity::Slp { var } => {
                 let p = file.read(var, k, Quantity::Pressure)?;
                 geo_op.apply(&resample(&p.values))
+            }
+            LatLonQuantity::Temperature { var } => {
+                let t = file.read(var, k, Quantity::Temperature)?;
+                resample(&t.values).into_iter().map(|t| [t, 0.0]).collect()
             }
         };
         if let Some(n) =

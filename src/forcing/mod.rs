@@ -18,8 +18,8 @@ mod options;
 pub mod slp;
 
 pub use options::{
-    DEFAULT_SLP_MIN_BUOYS, DEFAULT_SLP_SMOOTHING, DragArea, ForcingConfig, NETCDF_WIND_DRAG,
-    NETCDF_WIND_TURNING_DEG, VectorFieldConfig,
+    AirTemperatureSource, DEFAULT_SLP_MIN_BUOYS, DEFAULT_SLP_SMOOTHING, DragArea, ForcingConfig,
+    NETCDF_WIND_DRAG, NETCDF_WIND_TURNING_DEG, VectorFieldConfig,
 };
 
 /// Where and when a run is, as the forcing fields need it beyond their own section.
@@ -213,8 +213,30 @@ fn buoy_analysis(
 }
 
 /// The 2-m air temperature (°C, first component) for the air-temperature thermodynamics: the
-/// buoys' `iTa_2m` in `forcing.buoys`, analysed every 12 h on a 100-km grid.
-pub fn air_temperature(run: &Setting) -> Result<Box<dyn VectorField>> {
+/// buoys' `iTa_2m` in `forcing.buoys`, analysed every 12 h on a 100-km grid, or a NetCDF field.
+pub fn air_temperature(
+    run: &Setting,
+    source: &AirTemperatureSource,
+) -> Result<Box<dyn VectorField>> {
+    if let AirTemperatureSource::Netcdf {
+        file,
+        var,
+        time_var,
+        lat_var,
+        lon_var,
+        grid_spacing_m,
+    } = source
+    {
+        let names = crate::io::netcdf::CoordNames {
+            time: time_var.clone(),
+            lat: lat_var.clone(),
+            lon: lon_var.clone(),
+        };
+        let q = latlon::LatLonQuantity::Temperature { var: var.clone() };
+        let f = latlon::from_netcdf(run, file, &q, &names, *grid_spacing_m)
+            .with_context(|| format!("air temperature from {file}"))?;
+        return Ok(Box::new(f));
+    }
     let records = crate::io::iabp::read_records_of_key(run.buoys, "forcing.buoys")?;
     // the pressure analysis's default smoothing and buoy count
     let analysis = buoy_analysis(

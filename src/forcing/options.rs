@@ -94,6 +94,46 @@ pub enum VectorFieldConfig {
     },
 }
 
+/// The 2-m air temperature of the air-temperature growth law.
+#[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
+#[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
+pub enum AirTemperatureSource {
+    /// The buoys' `iTa_2m` in `forcing.buoys` (the reanalysis temperature IABP interpolated to
+    /// each buoy), analysed every 12 h on a 100-km grid.
+    #[default]
+    Buoys,
+    /// A field on a regular latitude–longitude grid from a NetCDF-3 or NetCDF-4 file, such as
+    /// ERA5's `t2m`; units K or °C from the variable's `units`. Resampled every record onto a
+    /// polar-stereographic grid and interpolated linearly in space and time, as the NetCDF winds.
+    Netcdf {
+        /// The NetCDF file.
+        file: String,
+        /// The temperature variable (default `t2m`, as in ERA5).
+        #[serde(default = "default_t2m")]
+        var: String,
+        /// Time coordinate, when the CF detection (units `... since ...`) does not find it.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        time_var: Option<String>,
+        /// Latitude coordinate, when the CF detection (`degrees_north`) does not find it.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        lat_var: Option<String>,
+        /// Longitude coordinate, when the CF detection (`degrees_east`) does not find it.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        lon_var: Option<String>,
+        /// Spacing of the plane grid the field is resampled onto, m.
+        #[serde(default = "default_t2m_grid")]
+        grid_spacing_m: f64,
+    },
+}
+
+fn default_t2m() -> String {
+    "t2m".into()
+}
+
+fn default_t2m_grid() -> f64 {
+    50e3
+}
+
 /// Default drag coefficient of a 10-m wind. Chosen so a 10-m wind gives the paper's stress: the
 /// surface wind over the ice is about 0.83 of the geostrophic speed, turned about 19° to its left
 /// (the Jan–Jun 2024 buoy `iWind` against our geostrophic analysis, `../shared/data/README.md`),

@@ -23,6 +23,8 @@ pub enum Quantity {
     Speed,
     /// A fraction, converted to 0–1 (`1`, `(0 - 1)`, `%`).
     Fraction,
+    /// A temperature, converted to °C (`K`, `degC`, `°C`, `Celsius`).
+    Temperature,
 }
 
 impl Quantity {
@@ -31,12 +33,13 @@ impl Quantity {
             Quantity::Pressure => "Pa, hPa, mbar or kPa",
             Quantity::Speed => "m s**-1 (m/s), cm/s or knots",
             Quantity::Fraction => "1, (0 - 1) or %",
+            Quantity::Temperature => "K, degC or Celsius",
         }
     }
 }
 
-/// The factor that converts a value in `units` to SI for `q`, or `None` if the units are not
-/// those of `q`.
+/// The factor that converts a value in `units` to SI for `q` (°C for a temperature, after
+/// [`offset`]), or `None` if the units are not those of `q`.
 pub fn si_factor(units: &str, q: Quantity) -> Option<f64> {
     let u: String = units
         .to_lowercase()
@@ -62,6 +65,22 @@ pub fn si_factor(units: &str, q: Quantity) -> Option<f64> {
             "%" | "percent" => Some(0.01),
             _ => None,
         },
+        Quantity::Temperature => (offset(units, q).is_some()).then_some(1.0),
+    }
+}
+
+/// What is added to a value in `units`, after [`si_factor`]: −273.15 for a temperature in
+/// kelvin, 0 otherwise; `None` for a temperature in other units than K or °C.
+pub fn offset(units: &str, q: Quantity) -> Option<f64> {
+    if q != Quantity::Temperature {
+        return Some(0.0);
+    }
+    match units.trim().to_lowercase().as_str() {
+        "k" | "kelvin" | "kelvins" | "degk" | "deg_k" => Some(-273.15),
+        "degc" | "deg_c" | "°c" | "c" | "celsius" | "degrees_celsius" | "degree_celsius" => {
+            Some(0.0)
+        }
+        _ => None,
     }
 }
 
@@ -440,7 +459,8 @@ impl LatLonFile {
             .file
             .read_variable_slice_unpacked_masked(var, &NcSliceInfo { selections: sel })
             .map_err(|e| anyhow!("{here}: cannot read record {k} of `{var}`: {e}"))?;
-        let flat: Vec<f64> = data.iter().map(|x| x * factor).collect();
+        let add = offset(&units, q).expect("the units were checked by si_factor");
+        let flat: Vec<f64> = data.iter().map(|x| x * factor + add).collect();
         let values = if axes[0] == Axis::Lat {
             flat
         } else {
@@ -568,6 +588,11 @@ mod tests {
         assert_eq!(si_factor("%", Quantity::Fraction), Some(0.01));
         assert_eq!(si_factor("K", Quantity::Speed), None);
         assert_eq!(si_factor("m s**-1", Quantity::Pressure), None);
+        assert_eq!(si_factor("K", Quantity::Temperature), Some(1.0));
+        assert_eq!(offset("K", Quantity::Temperature), Some(-273.15));
+        assert_eq!(offset("degC", Quantity::Temperature), Some(0.0));
+        assert_eq!(si_factor("hPa", Quantity::Temperature), None);
+        assert_eq!(offset("hPa", Quantity::Pressure), Some(0.0));
     }
 
     #[test]

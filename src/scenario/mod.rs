@@ -368,7 +368,7 @@ mod tests {
     }
 
     /// The paper's Arctic scenario is arctic-2024 with `sph.scheme = "lindsay-stern"` and
-    /// nothing else, that scheme's own defaults resolved.
+    /// `thermo.sources = "none"` and nothing else, that scheme's own defaults resolved.
     #[test]
     fn the_paper_scenario_is_arctic_2024_under_the_paper_scheme() {
         let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/");
@@ -377,7 +377,18 @@ mod tests {
             c,
             read(&format!("{dir}arctic-2024-paper.toml"), &[]).unwrap()
         );
-        let a = read("arctic-2024", &["sph.scheme=\"lindsay-stern\"".into()]).unwrap();
+        let a = read(
+            "arctic-2024",
+            &[
+                "sph.scheme=\"lindsay-stern\"".into(),
+                "thermo.sources=\"none\"".into(),
+            ],
+        )
+        .unwrap();
+        assert_eq!(
+            read("arctic-2024", &[]).unwrap().thermo.sources,
+            crate::config::ThermoSources::AirTemperature
+        );
         assert_eq!(c.sph.scheme, crate::config::Scheme::LindsayStern);
         assert_eq!(c.time.integrator(), crate::config::IntegratorKind::Rkf45);
         assert_eq!(c.physics.p_star(), 5000.0);

@@ -8,7 +8,9 @@ use chrono::{Datelike, NaiveDateTime};
 
 mod options;
 
-pub use options::{DivergenceUpdate, MonthInterpolation, ThermoConfig, ThermoSources};
+pub use options::{
+    AirTemperatureSource, DivergenceUpdate, MonthInterpolation, ThermoConfig, ThermoSources,
+};
 
 /// The committed placeholder growth table (docs/model.md §6.2), cm/day.
 pub const BUILTIN_GROWTH_TABLE: &str = include_str!("../../assets/growth_table_placeholder.csv");
@@ -278,8 +280,11 @@ pub fn from_section(
             months: t.month_interpolation,
         }),
         ThermoSources::AirTemperature => Box::new(AirTemperature {
-            air: crate::forcing::air_temperature(run)
-                .context("the air temperature of `thermo.sources = \"air-temperature\"`")?,
+            air: crate::forcing::air_temperature(run, &t.air_temperature)
+                .with_context(|| match t.air_temperature {
+                    AirTemperatureSource::Buoys => "the air temperature of `thermo.sources = \"air-temperature\"` (with forcing other than the buoys', set `thermo.air_temperature = { kind = \"netcdf\", file = \"...\", var = \"t2m\" }`, or `thermo.sources = \"growth-table\"`)",
+                    AirTemperatureSource::Netcdf { .. } => "the air temperature of `thermo.sources = \"air-temperature\"`",
+                })?,
             h_lead: t.h_lead_m,
             start: run.start,
         }),

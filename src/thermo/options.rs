@@ -4,6 +4,8 @@
 use anyhow::Result;
 use serde::{Deserialize, Serialize};
 
+pub use crate::forcing::AirTemperatureSource;
+
 use crate::base::check::positive;
 
 /// Time discretisation of the divergence terms of eqs (10)–(11) (docs/model.md §6 **[choice]**).
@@ -35,6 +37,9 @@ pub struct ThermoConfig {
     /// Between months the table is a step function (`step`, default) or linear between
     /// mid-month values (`linear`).
     pub month_interpolation: MonthInterpolation,
+    /// Where `sources = "air-temperature"` gets its 2-m air temperature: `{ kind = "buoys" }`
+    /// (default) or `{ kind = "netcdf", file = "...", var = "t2m" }`.
+    pub air_temperature: AirTemperatureSource,
 }
 
 impl Default for ThermoConfig {
@@ -45,6 +50,7 @@ impl Default for ThermoConfig {
             growth_table: "builtin:placeholder".into(),
             h_lead_m: 0.5,
             month_interpolation: MonthInterpolation::default(),
+            air_temperature: AirTemperatureSource::default(),
         }
     }
 }
@@ -59,9 +65,9 @@ pub enum ThermoSources {
     None,
     /// Hibler (1979) sources from the growth-rate table `growth_table` (the paper's choice).
     GrowthTable,
-    /// Hibler sources from a zero-layer conduction law driven by the buoys' 2-m air
-    /// temperature (`iTa_2m` of `forcing.buoys`, analysed every 12 h), with docs/model.md §6.2's
-    /// constants and monthly melt.
+    /// Hibler sources from a zero-layer conduction law driven by the 2-m air temperature of
+    /// `air_temperature` (by default the buoys' `iTa_2m` of `forcing.buoys`, analysed every
+    /// 12 h), with docs/model.md §6.2's constants and monthly melt.
     AirTemperature,
 }
 
