@@ -253,3 +253,74 @@ fn the_watchdog_names_the_runaway_cell_and_its_force() {
     assert_eq!(crash.ids.len(), 900);
     std::fs::remove_dir_all(&d).ok();
 }
+
+/// `time.spin_up_days`: a run from 2 January spun up from 1 January starts from the ice the
+/// straight run from 1 January has on 2 January, and ends in the same state bit for bit (the
+/// forcing is dated, the implicit steps keep no state between full steps, and the neighbours
+/// are rebuilt on the same days); only the origins restart. A spin-up outside the forcing is
+/// an error that names it.
+#[test]
+fn a_spun_up_run_starts_from_the_spin_up_state() {
+    use sphice::simulation::Simulation;
+    let run = |set: &[&str]| {
+        let set: Vec<String> = set.iter().map(|s| s.to_string()).collect();
+        let mut sim = Simulation::new(scenario::read("arctic-2024", &set).unwrap()).unwrap();
+        while !sim.finished() {
+            sim.full_step().unwrap();
+        }
+        sim.cells
+    };
+    let straight = run(&["time.end=\"2024-01-03\""]);
+    let spun = run(&[
+        "time.start=\"2024-01-02\"",
+        "time.end=\"2024-01-03\"",
+        "time.spin_up_days=1.0",
+    ]);
+    assert_eq!(straight.len(), spun.len());
+    assert_eq!(straight.id, spun.id);
+    for (a, b) in [
+        (&straight.x, &spun.x),
+        (&straight.y, &spun.y),
+        (&straight.u, &spun.u),
+        (&straight.h, &spun.h),
+        (&straight.conc, &spun.conc),
+        (&straight.area, &spun.area),
+    ] {
+        assert_eq!(a, b);
+    }
+    // the start: the spin-up's end, moved off the lattice, with origins reset to it
+    let start = Simulation::new(
+        scenario::read(
+            "arctic-2024",
+            &[
+                "time.start=\"2024-01-02\"".into(),
+                "time.end=\"2024-01-03\"".into(),
+                "time.spin_up_days=1.0".into(),
+            ],
+        )
+        .unwrap(),
+    )
+    .unwrap();
+    let fresh = Simulation::new(
+        scenario::read("arctic-2024", &["time.start=\"2024-01-02\"".into()]).unwrap(),
+    )
+    .unwrap();
+    assert_ne!(start.cells.x, fresh.cells.x);
+    assert!(start.cells.u.iter().any(|&u| u != 0.0));
+    for i in 0..start.cells.len() {
+        assert_eq!(start.cells.origin[i].time_s, 0.0);
+        assert_eq!(
+            start.cells.origin[i].xy,
+            [start.cells.x[i], start.cells.y[i]]
+        );
+    }
+    let e =
+        Simulation::new(scenario::read("arctic-2024", &["time.spin_up_days=3.0".into()]).unwrap())
+            .err()
+            .expect("the buoys start on 1 January");
+    let msg = format!("{e:#}");
+    assert!(
+        msg.contains("spin-up of `time.spin_up_days` = 3") && msg.contains("2023-12-29"),
+        "{msg}"
+    );
+}

@@ -169,6 +169,21 @@ impl Config {
         Ok(())
     }
 
+    /// The configuration of this one's spin-up: the same from `time.spin_up_days` before the
+    /// start to the start, with no spin-up of its own; `None` without one.
+    pub fn spin_up(&self) -> Option<Config> {
+        let days = self.time.spin_up_days;
+        if days <= 0.0 {
+            return None;
+        }
+        let mut c = self.clone();
+        let start = self.start() - chrono::Duration::milliseconds((days * DAY_S * 1000.0) as i64);
+        c.time.start = format_time(start);
+        c.time.end = format_time(self.start());
+        c.time.spin_up_days = 0.0;
+        Some(c)
+    }
+
     /// The resolved configuration as TOML text.
     pub fn to_toml(&self) -> Result<String> {
         toml::to_string_pretty(self).context("cannot serialise the configuration")

@@ -42,6 +42,11 @@ pub struct TimeConfig {
     /// drag and any nudging) or `drag-and-stress` (and the cell's own stress self-coupling
     /// where it damps).
     pub ros2_jacobian: Ros2Jacobian,
+    /// Days to spin up before `start` (0: none). The run first runs this configuration from
+    /// `start` minus these days to `start`, without outputs, and starts from its ice: cells,
+    /// velocities, h, A and areas (their origins reset to the start). The forcing must cover
+    /// the spin-up too.
+    pub spin_up_days: f64,
     /// Largest step of `integrator = "implicit"`, s **[choice]** 10 800 (3 h: the Arctic's
     /// buoy scores move by 0.1 point of speed bias from 1-h steps, and positions by 0.4 km in
     /// 5 days).
@@ -106,6 +111,7 @@ impl Default for TimeConfig {
             integrator: None,
             step_control: StepControl::Elementary,
             ros2_jacobian: Ros2Jacobian::Drag,
+            spin_up_days: 0.0,
             implicit_step_s: 10_800.0,
             implicit_motion: ImplicitMotion::Trapezoidal,
             picard_max_iterations: 100,

@@ -21,6 +21,12 @@ impl Config {
         positive("time.min_substep_s", t.min_substep_s)?;
         positive("time.neighbour_refresh_s", t.neighbour_refresh_s)?;
         positive("time.implicit_step_s", t.implicit_step_s)?;
+        if !(t.spin_up_days.is_finite() && (0.0..=1e5).contains(&t.spin_up_days)) {
+            bail!(
+                "config key `time.spin_up_days` must be a number of days from 0 to 1e5, got {}",
+                t.spin_up_days
+            );
+        }
         positive("time.picard_tol", t.picard_tol)?;
         positive("time.krylov_tol", t.krylov_tol)?;
         if !(t.newton_weight > 0.0 && t.newton_weight <= 1.0) {

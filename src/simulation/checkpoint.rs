@@ -89,7 +89,8 @@ impl Simulation {
 
     /// Continue a run from a checkpoint.
     pub fn from_checkpoint(ck: &Checkpoint) -> Result<Simulation> {
-        let mut sim = Simulation::new(ck.config()?)?;
+        // the state replaces the spin-up's, so none is run
+        let mut sim = Simulation::build(ck.config()?)?;
         let names = |e: &[Export]| e.iter().map(|x| x.name.clone()).collect::<Vec<_>>();
         if names(&sim.export) != names(&ck.export) {
             bail!(

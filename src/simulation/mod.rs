@@ -22,7 +22,7 @@ pub mod summary;
 #[cfg(test)]
 mod tests;
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 
 pub use budget::{Export, FullStepInfo, VolumeBudget, budget_csv, yearly};
 pub use output::{Outputs, RunEnd, Writer};
@@ -86,7 +86,43 @@ pub trait Callback {
 
 impl Simulation {
     /// Build the initial state of a resolved configuration.
-    pub fn new(mut cfg: Config) -> Result<Simulation> {
+    pub fn new(cfg: Config) -> Result<Simulation> {
+        let spin = cfg.spin_up();
+        let mut sim = Self::build(cfg)?;
+        if let Some(spin_cfg) = spin {
+            let what = format!(
+                "the spin-up of `time.spin_up_days` = {} (from {})",
+                sim.cfg.time.spin_up_days, spin_cfg.time.start
+            );
+            let mut spun = Self::build(spin_cfg).with_context(|| what.clone())?;
+            while !spun.finished() {
+                spun.full_step()
+                    .and_then(|_| spun.watchdog())
+                    .with_context(|| what.clone())?;
+            }
+            sim.start_from(spun.cells);
+        }
+        Ok(sim)
+    }
+
+    /// Start from the ice of `cells` (another run's state, such as a spin-up's end) instead of
+    /// the configured initial ice: their positions, velocities, h, A, areas and ids, their
+    /// origins reset to here and now.
+    fn start_from(&mut self, mut cells: Cells) {
+        for i in 0..cells.len() {
+            cells.origin[i] = crate::cells::Origin {
+                time_s: self.t,
+                xy: [cells.x[i], cells.y[i]],
+                mix: crate::cells::tag(&self.regions, cells.x[i], cells.y[i]),
+            };
+        }
+        self.cells = cells;
+        self.neighbours = NeighbourLists::default();
+        self.last_rebuild = None;
+    }
+
+    /// The simulation of a configuration at its start, without its spin-up.
+    fn build(mut cfg: Config) -> Result<Simulation> {
         let init = scenario::build(&cfg)?;
         let assimilation = crate::assimilate::Assimilation::from_section(
             &cfg.assimilate,

@@ -28,13 +28,17 @@ pub struct RunArgs {
     /// Run only this many days from the start.
     #[arg(long)]
     days: Option<f64>,
+    /// Spin up this many days before the start first and start from that ice (the key
+    /// `time.spin_up_days`); the forcing must cover them.
+    #[arg(long, value_name = "DAYS")]
+    spin_up: Option<f64>,
     /// Write a restart file every this much model time (e.g. 30d, 12h); the last two are
     /// kept in the output directory. A restart keeps the cadence of the run it continues.
     #[arg(long, value_name = "DURATION")]
     checkpoint_every: Option<String>,
     /// Continue a run from a restart file (checkpoint-d*.bin); the output directory
     /// defaults to the file's.
-    #[arg(long, value_name = "FILE", conflicts_with_all = ["scenario", "set", "days"])]
+    #[arg(long, value_name = "FILE", conflicts_with_all = ["scenario", "set", "days", "spin_up"])]
     restart: Option<PathBuf>,
     /// Assimilate buoy drift: IABP files or directories, a prepared file, or
     /// builtin:iabp-2024h1. Nudges velocities (assimilate.mode = velocity) unless
@@ -86,6 +90,9 @@ impl RunArgs {
             }
             None => {
                 let mut all = assimilate_overrides(&self.assimilate, self.withhold, self.seed);
+                if let Some(d) = self.spin_up {
+                    all.push(format!("time.spin_up_days={d:?}"));
+                }
                 all.extend(self.set);
                 run(
                     self.scenario.as_deref().unwrap_or_default(),
@@ -172,6 +179,12 @@ fn run_from(from: RunFrom, out: &Path, opts: &RunOptions) -> Result<()> {
         cfg.time.end,
         out.display()
     );
+    if let (Some(spin), 0) = (cfg.spin_up(), done) {
+        eprintln!(
+            "[sphice] spinning up first: {} to {} (time.spin_up_days = {}), without outputs",
+            spin.time.start, spin.time.end, cfg.time.spin_up_days
+        );
+    }
     let mut progress = Progress::new(total);
     progress.skip(done);
     let s = run_to_dir_with(from, out, &history, &mut [&mut progress], opts)?;
