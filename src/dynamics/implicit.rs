@@ -713,25 +713,8 @@ impl CellSystem<'_> {
                     [j[1][0] + k.m * k.f, d0 + j[1][1]],
                 ]);
             }
-            if settings.preconditioner == ImplicitPreconditioner::SparseLu
-                && (factors.is_none() || last_linear > REFACTOR_AFTER)
-            {
-                let t = (!tangent.is_empty()).then_some(&tangent[..]);
-                let k = g.stress_matrix(&visc, &released, hourglass, t);
-                let e = entries(&k, &local, vol);
-                if pattern.is_none() {
-                    pattern = Pattern::new(n, &e);
-                }
-                // a singular assembly keeps the blocks
-                factors = pattern.as_ref().and_then(|p| p.factorise(&e));
-                report.factorisations += 1;
-            }
-            // the blocks only where there are no factors (block Jacobi, or a singular assembly)
-            let pre = match &factors {
-                Some(lu) => Preconditioner::Lu(lu),
-                None => Preconditioner::Blocks(jacobi_blocks(&g, &cells, &drag, &visc, hourglass)),
-            };
-            let lin = Linear {
+            // the preconditioner is made below, once the iterate is neither halved nor final
+            let mut lin = Linear {
                 g: &g,
                 cells: &cells,
                 vs,
@@ -740,7 +723,7 @@ impl CellSystem<'_> {
                 drag,
                 released: released.clone(),
                 b,
-                pre,
+                pre: Preconditioner::Blocks(vec![]),
             };
             let res = axpy(&lin.b, -1.0, &lin.apply(&u));
             report.applications += 1;
@@ -793,6 +776,26 @@ impl CellSystem<'_> {
                     ),
                 });
             }
+            if settings.preconditioner == ImplicitPreconditioner::SparseLu
+                && (factors.is_none() || last_linear > REFACTOR_AFTER)
+            {
+                let t = (!tangent.is_empty()).then_some(&tangent[..]);
+                let k = g.stress_matrix(&visc, &released, hourglass, t);
+                let e = entries(&k, &local, vol);
+                if pattern.is_none() {
+                    pattern = Pattern::new(n, &e);
+                }
+                // a singular assembly keeps the blocks
+                factors = pattern.as_ref().and_then(|p| p.factorise(&e));
+                report.factorisations += 1;
+            }
+            // the blocks only where there are no factors (block Jacobi, or a singular assembly)
+            lin.pre = match &factors {
+                Some(lu) => Preconditioner::Lu(lu),
+                None => {
+                    Preconditioner::Blocks(jacobi_blocks(&g, &cells, &lin.drag, &visc, hourglass))
+                }
+            };
             last = Some((u.clone(), r));
             let tol = settings.krylov_tol * r * reference;
             let mut p = u.clone();
