@@ -241,14 +241,9 @@ fn temp_path(name: &str) -> PathBuf {
     dir.join(name)
 }
 
-/// A NetCDF-3 file with (time, lat, lon) variables `u`, `v` filled by `f(lat, lon) -> (u, v)`.
-fn write_latlon(
-    path: &Path,
-    times_h: &[f64],
-    time_units: Option<&str>,
-    wind_units: &str,
-    f: impl Fn(f64, f64) -> (f64, f64),
-) {
+/// The 1° × 5° grid north of 70°N of the test files: a data set with its `time`, `lat` and `lon`
+/// variables (time in `time_units`, if any), and the latitudes and longitudes.
+fn latlon_grid(times_h: &[f64], time_units: Option<&str>) -> (DataSet, Vec<f64>, Vec<f64>) {
     let lat: Vec<f64> = (0..21).map(|j| 70.0 + j as f64).collect();
     let lon: Vec<f64> = (0..72).map(|i| -180.0 + 5.0 * i as f64).collect();
     let mut ds = DataSet::new();
@@ -265,6 +260,34 @@ fn write_latlon(
     ds.add_var_f64("lon", &["lon"]).unwrap();
     ds.add_var_attr_string("lon", "units", "degrees_east")
         .unwrap();
+    (ds, lat, lon)
+}
+
+/// A writer of `ds` at `path` with the grid's coordinates written.
+fn open_latlon<'a>(
+    path: &Path,
+    ds: &'a DataSet,
+    times_h: &[f64],
+    lat: &[f64],
+    lon: &[f64],
+) -> FileWriter<'a> {
+    let mut w = FileWriter::open(path).unwrap();
+    w.set_def(ds, Version::Classic, 0).unwrap();
+    w.write_var_f64("time", times_h).unwrap();
+    w.write_var_f64("lat", lat).unwrap();
+    w.write_var_f64("lon", lon).unwrap();
+    w
+}
+
+/// A NetCDF-3 file with (time, lat, lon) variables `u`, `v` filled by `f(lat, lon) -> (u, v)`.
+fn write_latlon(
+    path: &Path,
+    times_h: &[f64],
+    time_units: Option<&str>,
+    wind_units: &str,
+    f: impl Fn(f64, f64) -> (f64, f64),
+) {
+    let (mut ds, lat, lon) = latlon_grid(times_h, time_units);
     for v in ["u", "v"] {
         ds.add_var_f32(v, &["time", "lat", "lon"]).unwrap();
         ds.add_var_attr_string(v, "units", wind_units).unwrap();
@@ -279,11 +302,7 @@ fn write_latlon(
             }
         }
     }
-    let mut w = FileWriter::open(path).unwrap();
-    w.set_def(&ds, Version::Classic, 0).unwrap();
-    w.write_var_f64("time", times_h).unwrap();
-    w.write_var_f64("lat", &lat).unwrap();
-    w.write_var_f64("lon", &lon).unwrap();
+    let mut w = open_latlon(path, &ds, times_h, &lat, &lon);
     w.write_var_f32("u", &u).unwrap();
     w.write_var_f32("v", &v).unwrap();
     w.close().unwrap();
@@ -580,22 +599,8 @@ fn initial_compactness_from_a_lat_lon_field() {
 /// A NetCDF-3 file with one (time, lat, lon) variable `var` in `units`, filled by `f(lat)`,
 /// two records six hours apart from 25 March 2026.
 fn write_scalar(path: &Path, var: &str, units: &str, f: impl Fn(f64) -> f64) {
-    let lat: Vec<f64> = (0..21).map(|j| 70.0 + j as f64).collect();
-    let lon: Vec<f64> = (0..72).map(|i| -180.0 + 5.0 * i as f64).collect();
     let times_h = [0.0, 6.0];
-    let mut ds = DataSet::new();
-    ds.set_unlimited_dim("time", times_h.len()).unwrap();
-    ds.add_fixed_dim("lat", lat.len()).unwrap();
-    ds.add_fixed_dim("lon", lon.len()).unwrap();
-    ds.add_var_f64("time", &["time"]).unwrap();
-    ds.add_var_attr_string("time", "units", "hours since 2026-03-25 00:00:00")
-        .unwrap();
-    ds.add_var_f64("lat", &["lat"]).unwrap();
-    ds.add_var_attr_string("lat", "units", "degrees_north")
-        .unwrap();
-    ds.add_var_f64("lon", &["lon"]).unwrap();
-    ds.add_var_attr_string("lon", "units", "degrees_east")
-        .unwrap();
+    let (mut ds, lat, lon) = latlon_grid(&times_h, Some("hours since 2026-03-25 00:00:00"));
     ds.add_var_f64(var, &["time", "lat", "lon"]).unwrap();
     ds.add_var_attr_string(var, "units", units).unwrap();
     let mut vals = vec![];
@@ -606,11 +611,7 @@ fn write_scalar(path: &Path, var: &str, units: &str, f: impl Fn(f64) -> f64) {
             }
         }
     }
-    let mut w = FileWriter::open(path).unwrap();
-    w.set_def(&ds, Version::Classic, 0).unwrap();
-    w.write_var_f64("time", &times_h).unwrap();
-    w.write_var_f64("lat", &lat).unwrap();
-    w.write_var_f64("lon", &lon).unwrap();
+    let mut w = open_latlon(path, &ds, &times_h, &lat, &lon);
     w.write_var_f64(var, &vals).unwrap();
     w.close().unwrap();
 }
