@@ -55,9 +55,16 @@ fn analytic_solution_satisfies_the_balance_to_1e9() {
 /// the free-drift scenario's run with the given overrides, against the analytic state of
 /// thickness `h` m.
 fn central_error(set: &[String], h: f64) -> (f64, f64) {
+    central_error_against(set, set, h)
+}
+
+/// [`central_error`] of the run with `set` against the analytic state of the configuration
+/// with `analytic_set`.
+fn central_error_against(set: &[String], analytic_set: &[String], h: f64) -> (f64, f64) {
     let cfg = scenario::read("free-drift", set).unwrap();
     let f = coriolis(cfg.geo.plane_lat_deg);
-    let (s, phi) = analytic(&cfg, [10.0, 0.0], f, h);
+    let reference = scenario::read("free-drift", analytic_set).unwrap();
+    let (s, phi) = analytic(&reference, [10.0, 0.0], f, h);
     let mut sim = Simulation::new(cfg).unwrap();
     sim.run(&mut []).unwrap();
     // central 4 × 4 cells of the 30 × 30 patch, by initial id (ids are row-major)
@@ -129,4 +136,31 @@ fn drag_on_the_ice_fraction_drifts_as_the_ice_thickness() {
         assert!(worst.0 < 0.005, "{area}: speed error {} %", 100.0 * worst.0);
         assert!(worst.1 < 0.5, "{area}: direction error {}°", worst.1);
     }
+}
+
+/// `physics.water_drag_law = "thickness"`: C_w (1 + h/h_ref)/2. Ice 3 m thick with h_ref = 1 m
+/// drifts as under the constant law with twice C_w; at h = h_ref the law is the constant one.
+#[test]
+fn the_thickness_drag_law_drifts_as_its_drag_coefficient() {
+    let cfg = scenario::read("free-drift", &[]).unwrap();
+    let cw = cfg.physics.cw;
+    let law = |h: f64, h_ref: f64| {
+        vec![
+            format!("ice.h_m={h:?}"),
+            "physics.water_drag_law=\"thickness\"".to_string(),
+            format!("physics.water_drag_h_ref_m={h_ref:?}"),
+        ]
+    };
+    for (h, h_ref, factor) in [(3.0, 1.0, 2.0), (1.0, 1.0, 1.0)] {
+        let constant = vec![
+            format!("ice.h_m={h:?}"),
+            format!("physics.cw={:?}", factor * cw),
+        ];
+        let worst = central_error_against(&law(h, h_ref), &constant, h);
+        assert!(worst.0 < 0.005, "h {h}: speed error {} %", 100.0 * worst.0);
+        assert!(worst.1 < 0.5, "h {h}: direction error {}°", worst.1);
+    }
+    // and against the constant law's own C_w it is off, by about 1 − 1/√2 in speed
+    let worst = central_error_against(&law(3.0, 1.0), &["ice.h_m=3.0".to_string()], 3.0);
+    assert!(worst.0 > 0.1, "speed error {} %", 100.0 * worst.0);
 }

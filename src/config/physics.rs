@@ -3,7 +3,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::forcing::DragArea;
+use crate::forcing::{DragArea, WaterDragLaw};
 use crate::geo::{CoastDistanceKind, CoriolisKind};
 use crate::rheology::{self, PressureKind, Rheology, RheologyKind, ViscousPlastic};
 
@@ -72,6 +72,12 @@ pub struct PhysicsConfig {
     /// Hibler 1979's) or its ice-covered fraction A (`"ice"`, CICE's); the default follows
     /// `sph.scheme` (docs/model.md §4.3).
     pub drag_area: Option<DragArea>,
+    /// How the water drag coefficient depends on the ice: `"constant"` (`cw`, the paper's) or
+    /// `"thickness"` (cw (1 + h/`water_drag_h_ref_m`)/2: skin drag and keel drag) **[choice]**
+    /// `"constant"` (docs/model.md §4.3).
+    pub water_drag_law: WaterDragLaw,
+    /// The thickness at which `water_drag_law = "thickness"` gives `cw`, m **[choice]** 2.
+    pub water_drag_h_ref_m: f64,
 }
 
 impl Default for PhysicsConfig {
@@ -105,6 +111,8 @@ impl Default for PhysicsConfig {
             coast_h_m: 10.0,
             coast_a: 1.0,
             drag_area: None,
+            water_drag_law: WaterDragLaw::default(),
+            water_drag_h_ref_m: 2.0,
         }
     }
 }

@@ -68,6 +68,7 @@ impl Config {
         }
         let p = &self.physics;
         nonneg("physics.cg", p.cg)?;
+        positive("physics.water_drag_h_ref_m", p.water_drag_h_ref_m)?;
         nonneg("physics.cw", p.cw)?;
         nonneg("physics.p_star", p.p_star())?;
         positive("physics.ellipse_e", p.ellipse_e)?;

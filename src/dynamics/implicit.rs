@@ -579,7 +579,7 @@ impl CellSystem<'_> {
                     let at = [end[4 * i], end[4 * i + 1]];
                     let m = p.rho_ice * self.cells.h[i].max(p.h_min);
                     let a = self.cells.conc[i];
-                    let tm = d.forcing_terms(t1, at, [s[2], s[3]], a, false);
+                    let tm = d.forcing_terms(t1, at, [s[2], s[3]], [self.cells.h[i], a], false);
                     let (nudge, target) = match self.nudge.get(i) {
                         Some(nu) => (m * nu.rate, nu.target),
                         None => (0.0, [0.0; 2]),
@@ -592,7 +592,7 @@ impl CellSystem<'_> {
                         pull: [nudge * target[0], nudge * target[1]],
                         nudge,
                         uw: d.ocean.at(t1, at[0], at[1]),
-                        drag_weight: p.drag_area.weight(a),
+                        drag_weight: p.water_weight(self.cells.h[i], a),
                         f: tm.f,
                         u0: [s[2], s[3]],
                     }

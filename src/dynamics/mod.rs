@@ -58,6 +58,8 @@ pub struct MomentumParams {
     pub coast_distance: CoastDistanceKind,
     /// The area the air and water stresses act on.
     pub drag_area: DragArea,
+    /// How the water drag depends on the thickness, and its reference thickness, m.
+    pub water_law: (crate::forcing::WaterDragLaw, f64),
     /// Stress-point offset d, m.
     pub stress_offset: f64,
     /// Reference velocity at stress points.
@@ -110,6 +112,7 @@ impl MomentumParams {
             coast_rcut: p.coast_force_rcut_m.expect("resolved"),
             coast_distance: p.coast_distance,
             drag_area: p.drag_area.expect("resolved"),
+            water_law: (p.water_drag_law, p.water_drag_h_ref_m),
             stress_offset: cfg.domain.stress_offset_m.expect("resolved"),
             stress_ref: cfg.sph.stress_ref,
             advect: cfg.sph.advect,
@@ -149,6 +152,15 @@ pub fn water_stress(p: &MomentumParams, uw: [f64; 2], u: [f64; 2]) -> [f64; 2] {
     let s = p.water_drag * (du[0] * du[0] + du[1] * du[1]).sqrt();
     let (c, sn) = p.water_turn;
     [s * (du[0] * c - du[1] * sn), s * (du[0] * sn + du[1] * c)]
+}
+
+impl MomentumParams {
+    /// The factor on the water stress of a cell with mean thickness `h` and compactness `a`:
+    /// the drag area's and the drag law's.
+    pub fn water_weight(&self, h: f64, a: f64) -> f64 {
+        let (law, h_ref) = self.water_law;
+        self.drag_area.weight(a) * law.factor(h, h_ref)
+    }
 }
 
 /// Everything the right-hand side needs that does not change within a full step.
@@ -621,7 +633,8 @@ impl Dynamics {
     ) -> (Terms, Option<[StressPointSums; 4]>) {
         let p = &self.params;
         let (xi, yi, ui, vi) = (pts.x[i], pts.y[i], pts.u[i], pts.v[i]);
-        let mut out = self.forcing_terms(t, [xi, yi], [ui, vi], pts.conc[i], near_coast);
+        let mut out =
+            self.forcing_terms(t, [xi, yi], [ui, vi], [pts.h[i], pts.conc[i]], near_coast);
         let (mut fused, mut sums) = (None, None);
         if self.rheology.has_stress() {
             let (sm, adv) = self.stress_sums(xi, yi, nb, pts);
@@ -860,18 +873,18 @@ impl Dynamics {
         t: f64,
         [x, y]: [f64; 2],
         u: [f64; 2],
-        a: f64,
+        [h, a]: [f64; 2],
         near_coast: bool,
     ) -> Terms {
         let p = &self.params;
-        let w = p.drag_area.weight(a);
+        let (w, ww) = (p.drag_area.weight(a), p.water_weight(h, a));
         let (air, water) = (
             air_stress(p, self.wind.at(t, x, y)),
             water_stress(p, self.ocean.at(t, x, y), u),
         );
         Terms {
             air: [w * air[0], w * air[1]],
-            water: [w * water[0], w * water[1]],
+            water: [ww * water[0], ww * water[1]],
             coast: if near_coast {
                 self.coast_force(x, y)
             } else {
@@ -916,7 +929,7 @@ impl Dynamics {
         let tm = Terms {
             stress_div: [force[0] / a, force[1] / a],
             advect: u,
-            ..self.forcing_terms(t, [s[0], s[1]], u, cells.conc[i], near_coast)
+            ..self.forcing_terms(t, [s[0], s[1]], u, [cells.h[i], cells.conc[i]], near_coast)
         };
         self.derivative_from_terms(&tm, u, cells.h[i])
     }
@@ -937,21 +950,21 @@ impl Dynamics {
         const DT: f64 = 60.0;
         let p = &self.params;
         let m = p.rho_ice * h.max(p.h_min);
-        let w = p.drag_area.weight(a);
+        let (w, ww) = (p.drag_area.weight(a), p.water_weight(h, a));
         let mut df = [0.0; 2];
-        let mut add = |f0: [f64; 2], f1: [f64; 2]| {
-            df[0] += f1[0] - f0[0];
-            df[1] += f1[1] - f0[1];
+        let mut add = |f0: [f64; 2], f1: [f64; 2], k: f64| {
+            df[0] += k * (f1[0] - f0[0]);
+            df[1] += k * (f1[1] - f0[1]);
         };
         if !self.wind.is_steady() {
             let air = |t: f64| air_stress(p, self.wind.at(t, x, y));
-            add(air(t), air(t + DT));
+            add(air(t), air(t + DT), w);
         }
         if !self.ocean.is_steady() {
             let water = |t: f64| water_stress(p, self.ocean.at(t, x, y), u);
-            add(water(t), water(t + DT));
+            add(water(t), water(t + DT), ww);
         }
-        [w * df[0] / (m * DT), w * df[1] / (m * DT)]
+        [df[0] / (m * DT), df[1] / (m * DT)]
     }
 
     /// The stiff, cell-local part of ∂(du/dt, dv/dt)/∂(u, v) of a cell at (x, y) with velocity
@@ -973,7 +986,7 @@ impl Dynamics {
     ) -> [[f64; 2]; 2] {
         let p = &self.params;
         let m = p.rho_ice * h.max(p.h_min);
-        let w = p.drag_area.weight(a);
+        let w = p.water_weight(h, a);
         drag_matrix(p, self.ocean.at(t, x, y), u, -w * p.water_drag / m)
     }
 }

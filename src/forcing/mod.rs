@@ -19,7 +19,7 @@ pub mod slp;
 
 pub use options::{
     AirTemperatureSource, DEFAULT_SLP_MIN_BUOYS, DEFAULT_SLP_SMOOTHING, DragArea, ForcingConfig,
-    NETCDF_WIND_DRAG, NETCDF_WIND_TURNING_DEG, VectorFieldConfig,
+    NETCDF_WIND_DRAG, NETCDF_WIND_TURNING_DEG, VectorFieldConfig, WaterDragLaw,
 };
 
 /// Where and when a run is, as the forcing fields need it beyond their own section.

@@ -134,6 +134,30 @@ fn default_t2m_grid() -> f64 {
     50e3
 }
 
+/// How the ice–ocean drag coefficient depends on the ice (`physics.water_drag_law`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum WaterDragLaw {
+    /// `physics.cw` everywhere (the paper's, Hibler 1979's).
+    #[default]
+    Constant,
+    /// Half skin drag, half the form drag of keels, which grows with the ice's mean thickness:
+    /// C_w (1 + h/h_ref)/2, h_ref = `physics.water_drag_h_ref_m`, so C_w at h_ref, C_w/2 for
+    /// thin ice and 1.5 C_w at twice h_ref (after the thickness-dependent drift of Brunette et
+    /// al. 2022 and the keel drag of Tsamados et al. 2014).
+    Thickness,
+}
+
+impl WaterDragLaw {
+    /// The factor on `physics.cw` for ice of mean thickness `h` (m), `h_ref` the reference.
+    pub fn factor(self, h: f64, h_ref: f64) -> f64 {
+        match self {
+            WaterDragLaw::Constant => 1.0,
+            WaterDragLaw::Thickness => 0.5 * (1.0 + h.max(0.0) / h_ref),
+        }
+    }
+}
+
 /// Default drag coefficient of a 10-m wind. Chosen so a 10-m wind gives the paper's stress: the
 /// surface wind over the ice is about 0.83 of the geostrophic speed, turned about 19° to its left
 /// (the Jan–Jun 2024 buoy `iWind` against our geostrophic analysis, `../shared/data/README.md`),
